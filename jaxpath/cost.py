@@ -1,0 +1,415 @@
+"""The paper's path cost (eqs. 7-14) for a whole padded population in one compiled call.
+
+Every hard-constraint term is a *per-sample penalty* ``(N, S)``; a path's raw term is its sum
+over samples, and the mutations' per-segment costs are sums of the bound-normalised,
+weighted penalties over each segment's samples. A new term (no-fly zones, line of sight)
+adds one per-sample penalty, one bound and one weight.
+
+Raw terms (SPEC "Costs"), with ``d_s = z_s - h(x_s, y_s)``:
+
+- ``f1``: samples with ``d_s <= 0`` (collision count).
+- ``f21``: ``sum_s max_k max(0, (d_min - |c_s - t_k|) / d_min)`` over the grid points ``t_k``
+  within ``neighbourhood`` cells (Chebyshev) of the grid point nearest below ``c_s``.
+- ``f22``: ``sum_s max(0, (d_s - d_max) / d_max)``.
+- ``f3``: ``sum_{s=1}^{S-2} max(0, (Θ - θ_s) / Θ)``, ``θ_s`` the angle at ``c_s`` (π when straight
+  or when a neighbouring step has zero length).
+- ``f4``: curve length ``sum_s |c_{s+1} - c_s|``.
+
+Normalisation ``bounds`` (default) divides by each term's largest possible value:
+``f1 / S``; ``f2 / (S * (1 + max(0, (z_ceiling - h_min - d_max) / d_max)))`` (each sample's f21
+penalty is at most 1 and its f22 penalty at most that of a point at the ceiling over the
+lowest ground); ``f3 / (S - 2)`` (each angle penalty is at most 1);
+``clip((f4 - L0) / (L_max - L0), 0, 1)`` with ``L0`` the source-destination distance and
+``L_max = (n_max - 1) * box diagonal`` (a clamped B-spline is never longer than its control
+polygon, whose points lie in the box). ``population`` normalises each term by the
+population's min and max (eq. 14 over the population; 0 where max = min).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Literal
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxpath import spline
+from jaxpath.terrain import Terrain, grid_coords, height_at
+
+__all__ = [
+    "CostSettings",
+    "Evaluation",
+    "box",
+    "evaluate",
+    "evaluate_population",
+    "sample_curve",
+    "segment_costs",
+]
+
+Normalisation = Literal["bounds", "population"]
+NORMALISATIONS = ("bounds", "population")
+
+
+@dataclasses.dataclass(frozen=True)
+class CostSettings:
+    """Frozen, hashable cost settings (static under ``jit``).
+
+    Attributes:
+      d_min: safety distance to the ground, same unit as the terrain (default 5).
+      d_max: maximum height above ground (default 30), ``> d_min``.
+      min_angle_deg: smallest allowed angle Θ between consecutive curve steps, degrees in
+        (0, 180) (default 120; 180 would demand a straight line).
+      samples: curve samples S (default 100, the paper's discretisation is unstated).
+      neighbourhood: radius r, in cells, of the f21 neighbour grid points (default 1: 3 x 3).
+      weights: ``(w1, w2, w3, w4)`` for f1, f2, f3, f4 (default equal, as in the paper).
+      normalisation: ``"bounds"`` (default) or ``"population"`` (eq. 14 over the population).
+      min_points, max_points: control-point count range, ``4 <= min_points <= max_points``
+        (default 5..16). Chromosome capacity is ``max_points``.
+      z_floor, z_ceiling: the flight box in z; ``None`` means the lowest terrain height and
+        the highest terrain height + 2 * d_max.
+
+    Example:
+      >>> s = CostSettings(d_min=5.0, d_max=30.0, samples=64)
+      >>> hash(s) == hash(CostSettings(d_min=5.0, d_max=30.0, samples=64))
+      True
+    """
+
+    d_min: float = 5.0
+    d_max: float = 30.0
+    min_angle_deg: float = 120.0
+    samples: int = 100
+    neighbourhood: int = 1
+    weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    normalisation: Normalisation = "bounds"
+    min_points: int = 5
+    max_points: int = 16
+    z_floor: float | None = None
+    z_ceiling: float | None = None
+
+    def __post_init__(self) -> None:
+        def bad(name: str, why: str) -> ValueError:
+            return ValueError(f"CostSettings.{name}={getattr(self, name)!r}: {why}")
+
+        for name in ("d_min", "d_max", "min_angle_deg"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise bad(name, "must be a finite number")
+        if self.d_min <= 0:
+            raise bad("d_min", "must be > 0")
+        if self.d_max <= self.d_min:
+            raise bad("d_max", f"must be > d_min={self.d_min!r}")
+        if not 0 < self.min_angle_deg < 180:
+            raise bad("min_angle_deg", "must lie in (0, 180) degrees")
+        for name in ("samples", "neighbourhood", "min_points", "max_points"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise bad(name, "must be an integer")
+        if self.samples < 3:
+            raise bad("samples", "must be >= 3 (the angle term needs three samples)")
+        if self.neighbourhood < 0:
+            raise bad("neighbourhood", "must be >= 0")
+        if self.min_points < spline.DEGREE + 1:
+            raise bad("min_points", "must be >= 4 (degree + 1 of a cubic B-spline)")
+        if self.max_points < self.min_points:
+            raise bad("max_points", f"must be >= min_points={self.min_points!r}")
+        try:
+            w = tuple(float(x) for x in self.weights)
+        except TypeError as e:
+            raise bad("weights", "must be four numbers") from e
+        if len(w) != 4 or not all(math.isfinite(x) and x >= 0 for x in w):
+            raise bad("weights", "must be four finite numbers >= 0 (f1, f2, f3, f4)")
+        object.__setattr__(self, "weights", w)
+        if self.normalisation not in NORMALISATIONS:
+            raise bad("normalisation", f"must be one of {NORMALISATIONS}")
+        for name in ("z_floor", "z_ceiling"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise bad(name, "must be None or a finite number")
+        if (
+            self.z_floor is not None
+            and self.z_ceiling is not None
+            and self.z_ceiling <= self.z_floor
+        ):
+            raise bad("z_ceiling", f"must be > z_floor={self.z_floor!r}")
+        # Normalise numeric types so equal settings hash equal.
+        for name in ("samples", "neighbourhood", "min_points", "max_points"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+        for name in ("d_min", "d_max", "min_angle_deg"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    def replace(self, **changes) -> CostSettings:
+        """A copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """Costs of a population of N paths (all arrays lead with N).
+
+    Attributes:
+      f1, f21, f22, f2, f3, f4: ``(N,)`` raw terms (f1 a count, f4 a length).
+      normalised: ``(N, 4)`` the normalised f1, f2, f3, f4.
+      cost: ``(N,)`` ``sum_i w_i * normalised_i``; the paper's fitness is ``1 / cost``.
+      feasible: ``(N,)`` bool, f1 = f2 = f3 = 0.
+      sample_cost: ``(N, S)`` per-sample hard-constraint cost (bounds-normalised, weighted,
+        length excluded), from which the mutations' segment costs are summed.
+    """
+
+    f1: jax.Array
+    f21: jax.Array
+    f22: jax.Array
+    f2: jax.Array
+    f3: jax.Array
+    f4: jax.Array
+    normalised: jax.Array
+    cost: jax.Array
+    feasible: jax.Array
+    sample_cost: jax.Array
+
+    def terms(self) -> jax.Array:
+        """``(N, 4)`` raw f1, f2, f3, f4."""
+        return jnp.stack([self.f1, self.f2, self.f3, self.f4], axis=-1)
+
+
+def box(terrain: Terrain, settings: CostSettings) -> tuple[jax.Array, jax.Array]:
+    """``(lower, upper)`` corners ``(3,)`` of the flight box (traceable)."""
+    h = terrain.heights
+    ny, nx = h.shape
+    z_lo = jnp.min(h) if settings.z_floor is None else jnp.float32(settings.z_floor)
+    z_hi = (
+        jnp.max(h) + 2.0 * settings.d_max
+        if settings.z_ceiling is None
+        else jnp.float32(settings.z_ceiling)
+    )
+    lo = jnp.stack([terrain.origin[0], terrain.origin[1], z_lo])
+    hi = jnp.stack(
+        [
+            terrain.origin[0] + (nx - 1) * terrain.spacing[0],
+            terrain.origin[1] + (ny - 1) * terrain.spacing[1],
+            z_hi,
+        ]
+    )
+    return lo.astype(jnp.float32), hi.astype(jnp.float32)
+
+
+def check_population(points, counts, settings: CostSettings) -> None:
+    """Host-side checks of a padded population, before any compiled work.
+
+    Shapes are always checked; values only when they are concrete (not traced).
+    """
+    shape = np.shape(points)
+    n_max = settings.max_points
+    if len(shape) != 3 or shape[1:] != (n_max, 3):
+        raise ValueError(
+            f"points must have shape (N, max_points={n_max}, 3), got {tuple(shape)}"
+        )
+    if np.shape(counts) != (shape[0],):
+        raise ValueError(f"counts must have shape (N,) = ({shape[0]},), got {np.shape(counts)}")
+    if shape[0] < 1:
+        raise ValueError("the population is empty (N = 0)")
+    if isinstance(counts, jax.core.Tracer) or isinstance(points, jax.core.Tracer):
+        return
+    c = np.asarray(counts)
+    if not np.issubdtype(c.dtype, np.integer):
+        raise ValueError(f"counts must be integers, got dtype {c.dtype}")
+    out = (c < settings.min_points) | (c > n_max)
+    if out.any():
+        i = int(np.argmax(out))
+        raise ValueError(
+            f"counts[{i}]={int(c[i])} outside [min_points={settings.min_points}, "
+            f"max_points={n_max}]"
+        )
+    p = np.asarray(points)
+    valid = np.arange(n_max)[None, :] < c[:, None]
+    bad = valid & ~np.isfinite(p).all(axis=-1)
+    if bad.any():
+        i, k = np.argwhere(bad)[0]
+        raise ValueError(f"points[{i}, {k}] = {p[i, k]} is not finite")
+
+
+def sample_curve(points, counts, settings: CostSettings) -> jax.Array:
+    """Curve samples ``(N, samples, 3)`` (float32) of a padded population.
+
+    Args:
+      points: ``(N, max_points, 3)`` control points; rows ``>= counts`` are ignored.
+      counts: ``(N,)`` control-point counts in ``[min_points, max_points]``.
+      settings: supplies ``samples``, ``min_points`` and ``max_points``.
+
+    Example:
+      >>> s = CostSettings(samples=8, min_points=4, max_points=4)
+      >>> sample_curve(np.zeros((1, 4, 3)), np.array([4]), s).shape
+      (1, 8, 3)
+    """
+    check_population(points, counts, settings)
+    return _sample_curve(jnp.asarray(points, jnp.float32), jnp.asarray(counts, jnp.int32),
+                         settings)
+
+
+@functools.partial(jax.jit, static_argnames="settings")
+def _sample_curve(points: jax.Array, counts: jax.Array, settings: CostSettings) -> jax.Array:
+    return spline.curve(points, counts, settings.min_points, settings.max_points,
+                        settings.samples)
+
+
+def _angle_penalty(c: jax.Array, min_angle: float) -> jax.Array:
+    """``max(0, (Θ - θ_s) / Θ)`` at the interior samples, zero at both ends: ``(N, S)``."""
+    a = c[:, :-2] - c[:, 1:-1]
+    b = c[:, 2:] - c[:, 1:-1]
+    dot = jnp.sum(a * b, axis=-1)
+    cross = jnp.linalg.norm(jnp.cross(a, b), axis=-1)
+    degenerate = (jnp.sum(a * a, axis=-1) == 0) | (jnp.sum(b * b, axis=-1) == 0)
+    # atan2 is accurate near 0 and π, where arccos of a rounded cosine is not.
+    theta = jnp.where(degenerate, jnp.pi, jnp.arctan2(cross, dot))
+    pen = jnp.maximum(0.0, (min_angle - theta) / min_angle)
+    zero = jnp.zeros_like(pen[:, :1])
+    return jnp.concatenate([zero, pen, zero], axis=1)
+
+
+def _clearance_penalty(terrain: Terrain, c: jax.Array, d_min: float, r: int) -> jax.Array:
+    """f21 per sample: ``max_k max(0, (d_min - |c_s - t_k|) / d_min)``, shape ``(N, S)``."""
+    h = terrain.heights
+    ny, nx = h.shape
+    fx, fy = grid_coords(terrain, c[..., 0], c[..., 1])
+    cx = jnp.round(fx).astype(jnp.int32)
+    cy = jnp.round(fy).astype(jnp.int32)
+    off = jnp.arange(-r, r + 1, dtype=jnp.int32)
+    jx = jnp.clip(cx[..., None, None] + off[None, :], 0, nx - 1)  # (N, S, 1, K)
+    jy = jnp.clip(cy[..., None, None] + off[:, None], 0, ny - 1)  # (N, S, K, 1)
+    gx = terrain.origin[0] + jx * terrain.spacing[0]
+    gy = terrain.origin[1] + jy * terrain.spacing[1]
+    gz = h[jy, jx]
+    dist = jnp.sqrt(
+        (c[..., 0, None, None] - gx) ** 2
+        + (c[..., 1, None, None] - gy) ** 2
+        + (c[..., 2, None, None] - gz) ** 2
+    )
+    pen = jnp.maximum(0.0, (d_min - dist) / d_min)
+    return jnp.max(pen, axis=(-2, -1))
+
+
+def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings):
+    """Per-sample penalties and the raw per-path terms (traceable)."""
+    c = spline.curve(points, counts, s.min_points, s.max_points, s.samples)
+    d = c[..., 2] - height_at(terrain, c[..., 0], c[..., 1])
+    p1 = (d <= 0).astype(jnp.float32)
+    p21 = _clearance_penalty(terrain, c, s.d_min, s.neighbourhood)
+    p22 = jnp.maximum(0.0, (d - s.d_max) / s.d_max)
+    p3 = _angle_penalty(c, math.radians(s.min_angle_deg))
+    f4 = jnp.sum(jnp.linalg.norm(c[:, 1:] - c[:, :-1], axis=-1), axis=1)
+    return c, p1, p21, p22, p3, f4
+
+
+def _bounds(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings):
+    """Largest possible values of f1, f2, f3 (scalars) and ``(L0, L_max)`` per path."""
+    lo, hi = box(terrain, s)
+    S = s.samples
+    b1 = jnp.float32(S)
+    b2 = S * (1.0 + jnp.maximum(0.0, (hi[2] - jnp.min(terrain.heights) - s.d_max) / s.d_max))
+    b3 = jnp.float32(S - 2)
+    src = points[:, 0]
+    dst = jnp.take_along_axis(points, (counts - 1)[:, None, None], axis=1)[:, 0]
+    l0 = jnp.linalg.norm(dst - src, axis=-1)
+    l_max = (s.max_points - 1) * jnp.linalg.norm(hi - lo)
+    return b1, b2, b3, l0, l_max
+
+
+def normalise(terms: jax.Array, bounds, settings: CostSettings) -> jax.Array:
+    """Normalise raw ``(N, 4)`` terms f1, f2, f3, f4 as ``settings.normalisation`` says."""
+    if settings.normalisation == "population":
+        lo = jnp.min(terms, axis=0)
+        span = jnp.max(terms, axis=0) - lo
+        return jnp.where(span > 0, (terms - lo) / jnp.where(span > 0, span, 1.0), 0.0)
+    b1, b2, b3, l0, l_max = bounds
+    f4 = jnp.clip((terms[:, 3] - l0) / (l_max - l0), 0.0, 1.0)
+    return jnp.stack([terms[:, 0] / b1, terms[:, 1] / b2, terms[:, 2] / b3, f4], axis=-1)
+
+
+def evaluate_population(
+    terrain: Terrain, points: jax.Array, counts: jax.Array, settings: CostSettings
+) -> Evaluation:
+    """:func:`evaluate` without validation or ``jit``, for use inside traced code."""
+    s = settings
+    chex.assert_shape(points, (None, s.max_points, 3))
+    chex.assert_shape(counts, (points.shape[0],))
+    _, p1, p21, p22, p3, f4 = _raw(terrain, points, counts, s)
+    f1, f21, f22, f3 = (jnp.sum(p, axis=1) for p in (p1, p21, p22, p3))
+    f2 = f21 + f22
+    terms = jnp.stack([f1, f2, f3, f4], axis=-1)
+    bounds = _bounds(terrain, points, counts, s)
+    normalised = normalise(terms, bounds, s)
+    w = jnp.asarray(s.weights, jnp.float32)
+    b1, b2, b3 = bounds[:3]
+    sample_cost = w[0] * p1 / b1 + w[1] * (p21 + p22) / b2 + w[2] * p3 / b3
+    return Evaluation(
+        f1=f1,
+        f21=f21,
+        f22=f22,
+        f2=f2,
+        f3=f3,
+        f4=f4,
+        normalised=normalised,
+        cost=normalised @ w,
+        feasible=(f1 == 0) & (f2 == 0) & (f3 == 0),
+        sample_cost=sample_cost,
+    )
+
+
+_evaluate = jax.jit(evaluate_population, static_argnames="settings")
+
+
+def evaluate(terrain: Terrain, points, counts, settings: CostSettings) -> Evaluation:
+    """Score a padded population of paths in one compiled call.
+
+    Args:
+      terrain: the :class:`~jaxpath.terrain.Terrain`.
+      points: ``(N, max_points, 3)`` control points (world units); row 0 the source, row
+        ``counts - 1`` the destination, later rows padding (never read).
+      counts: ``(N,)`` int control-point counts in ``[min_points, max_points]``.
+      settings: :class:`CostSettings` (static: one compile per settings and shapes).
+    Returns:
+      :class:`Evaluation` with ``(N,)`` raw terms, ``cost`` and ``feasible``.
+
+    Example:
+      >>> t = Terrain.from_array(np.zeros((16, 16)))
+      >>> s = CostSettings(min_points=4, max_points=4)
+      >>> p = np.array([[[0, 0, 10], [5, 5, 10], [10, 10, 10], [15, 15, 10]]], float)
+      >>> float(evaluate(t, p, np.array([4]), s).f1[0])
+      0.0
+    """
+    check_population(points, counts, settings)
+    return _evaluate(terrain, jnp.asarray(points, jnp.float32), jnp.asarray(counts, jnp.int32),
+                     settings)
+
+
+def segment_costs(sample_cost: jax.Array, counts: jax.Array, settings: CostSettings) -> jax.Array:
+    """Per-segment hard-constraint cost ``(N, max_points - 1)`` (0 for absent segments).
+
+    Segment ``j`` lies between control points ``j`` and ``j + 1`` and owns the samples between
+    their Greville abscissae (:func:`jaxpath.spline.sample_segments`).
+    """
+    s = settings
+    seg = jnp.asarray(spline.segment_table(s.min_points, s.max_points, s.samples))[
+        counts - s.min_points
+    ]  # (N, S)
+    one_hot = seg[..., None] == jnp.arange(s.max_points - 1)
+    return jnp.einsum("ns,nsj->nj", sample_cost, one_hot.astype(sample_cost.dtype))
+
+
+def point_costs(segment_cost: jax.Array, counts: jax.Array) -> jax.Array:
+    """Cost of each control point, the sum of its two segments: ``(N, max_points)``.
+
+    Only interior points ``1 .. counts - 2`` get a cost; the ends and padding get ``-inf`` so
+    an ``argmax`` picks an interior point.
+    """
+    n_max = segment_cost.shape[1] + 1
+    pad = jnp.zeros_like(segment_cost[:, :1])
+    left = jnp.concatenate([pad, segment_cost], axis=1)  # segment i - 1
+    right = jnp.concatenate([segment_cost, pad], axis=1)  # segment i
+    k = jnp.arange(n_max)
+    interior = (k[None, :] >= 1) & (k[None, :] <= counts[:, None] - 2)
+    return jnp.where(interior, left + right, -jnp.inf)

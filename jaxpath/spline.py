@@ -1,0 +1,127 @@
+"""Clamped uniform cubic B-spline paths stored as padded, fixed-capacity chromosomes.
+
+A population is ``points[N, n_max, 3]`` (float32) with ``counts[N]`` (int32): row 0 is the
+source, row ``counts - 1`` the destination, rows ``>= counts`` are padding and never read
+(their basis weights are exactly zero). The basis of every count ``n`` in
+``[n_min, n_max]`` is precomputed on the host once per ``(n_min, n_max, samples)``, so the
+whole population's curves are one batched product.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = [
+    "DEGREE",
+    "basis_matrix",
+    "basis_table",
+    "curve",
+    "greville",
+    "knots",
+    "segment_table",
+]
+
+DEGREE = 3
+
+
+def knots(n: int) -> np.ndarray:
+    """Clamped uniform cubic knot vector of ``n >= 4`` control points, shape ``(n + 4,)``.
+
+    ``[0, 0, 0, 0, 1/(n-3), ..., (n-4)/(n-3), 1, 1, 1, 1]`` (float64).
+    """
+    if n < DEGREE + 1:
+        raise ValueError(f"a cubic B-spline needs at least 4 control points, got n={n}")
+    inner = np.arange(1, n - DEGREE, dtype=np.float64) / (n - DEGREE)
+    return np.concatenate([np.zeros(DEGREE + 1), inner, np.ones(DEGREE + 1)])
+
+
+def parameters(samples: int) -> np.ndarray:
+    """The ``samples`` evenly spaced curve parameters ``u_s = s / (samples - 1)`` (float64)."""
+    return np.linspace(0.0, 1.0, samples)
+
+
+def basis_matrix(n: int, samples: int) -> np.ndarray:
+    """Basis values ``N_i(u_s)``, shape ``(samples, n)``, float64, by the Cox-de Boor recursion.
+
+    Rows sum to one; row 0 is ``e_0`` and the last row ``e_{n-1}`` (the curve is clamped to
+    the source and the destination).
+    """
+    t = knots(n)
+    u = parameters(samples)
+    # Degree 0 on half-open spans; u = 1 is assigned to the last non-empty span.
+    span = np.clip(np.searchsorted(t, u, side="right") - 1, DEGREE, n - 1)
+    b = np.zeros((samples, n + DEGREE))
+    b[np.arange(samples), span] = 1.0
+    for k in range(1, DEGREE + 1):
+        nxt = np.zeros((samples, n + DEGREE - k))
+        for i in range(n + DEGREE - k):
+            left = t[i + k] - t[i]
+            right = t[i + k + 1] - t[i + 1]
+            if left > 0:
+                nxt[:, i] += (u - t[i]) / left * b[:, i]
+            if right > 0:
+                nxt[:, i] += (t[i + k + 1] - u) / right * b[:, i + 1]
+        b = nxt
+    return b
+
+
+def greville(n: int) -> np.ndarray:
+    """Greville abscissae ``xi_j = (t_{j+1} + t_{j+2} + t_{j+3}) / 3``, shape ``(n,)``."""
+    t = knots(n)
+    return (t[1 : n + 1] + t[2 : n + 2] + t[3 : n + 3]) / 3.0
+
+
+def sample_segments(n: int, samples: int) -> np.ndarray:
+    """Segment index of every sample, shape ``(samples,)`` int32, values in ``[0, n - 2]``.
+
+    Segment ``j`` (between control points ``j`` and ``j + 1``) owns the samples with
+    ``xi_j <= u_s < xi_{j+1}``; ``u = 1`` belongs to the last segment.
+    """
+    xi = greville(n)
+    seg = np.searchsorted(xi, parameters(samples), side="right") - 1
+    return np.clip(seg, 0, n - 2).astype(np.int32)
+
+
+@functools.lru_cache(maxsize=64)
+def basis_table(min_points: int, max_points: int, samples: int) -> np.ndarray:
+    """Padded bases for every count, shape ``(max_points - min_points + 1, samples, max_points)``.
+
+    ``table[n - min_points, :, :n]`` is :func:`basis_matrix` ``(n, samples)``, the rest zero.
+    float32; read-only (cached).
+    """
+    out = np.zeros((max_points - min_points + 1, samples, max_points), dtype=np.float32)
+    for n in range(min_points, max_points + 1):
+        out[n - min_points, :, :n] = basis_matrix(n, samples)
+    out.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def segment_table(min_points: int, max_points: int, samples: int) -> np.ndarray:
+    """Sample-to-segment index for every count, shape ``(max_points - min_points + 1, samples)``."""
+    out = np.stack([sample_segments(n, samples) for n in range(min_points, max_points + 1)])
+    out.setflags(write=False)
+    return out
+
+
+def curve(
+    points: jax.Array, counts: jax.Array, min_points: int, max_points: int, samples: int
+) -> jax.Array:
+    """Curve samples of a padded population (traceable; no validation).
+
+    Args:
+      points: ``(N, max_points, 3)`` control points.
+      counts: ``(N,)`` int, each in ``[min_points, max_points]``.
+    Returns:
+      ``(N, samples, 3)``, float32.
+    """
+    table = jnp.asarray(basis_table(min_points, max_points, samples))
+    basis = table[counts - min_points]  # (N, S, n_max): zero columns for padding rows
+    # Padding rows are multiplied by exact zeros; zero them too so inf/NaN padding can't leak.
+    mask = jnp.arange(max_points)[None, :] < counts[:, None]
+    pts = jnp.where(mask[..., None], points, 0.0)
+    return jnp.einsum("nsk,nkd->nsd", basis, pts, precision=jax.lax.Precision.HIGHEST)

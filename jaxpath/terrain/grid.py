@@ -1,0 +1,132 @@
+"""The Terrain pytree: a regular height grid with bilinear lookup.
+
+World frame: x east, y north, z up. ``heights[iy, ix]`` is the height of the grid point at
+``(origin[0] + ix * spacing[0], origin[1] + iy * spacing[1])`` (the origin is the centre of
+cell (0, 0)). Every field is an array, so terrains of one grid shape share a compiled program
+and can be stacked and vmapped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["Terrain", "grid_coords", "height_at"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Terrain:
+    """A height grid.
+
+    Attributes:
+      heights: ``(ny, nx)`` float32, metres (or any length unit, used consistently).
+      spacing: ``(2,)`` float32 grid spacing ``(dx, dy)``, > 0.
+      origin: ``(2,)`` float32 world ``(x, y)`` of grid point ``(0, 0)``.
+
+    Example:
+      >>> t = Terrain.from_array(np.zeros((8, 8)), spacing=2.0)
+      >>> t.extent
+      (0.0, 14.0, 0.0, 14.0)
+    """
+
+    heights: jax.Array
+    spacing: jax.Array
+    origin: jax.Array
+
+    @classmethod
+    def from_array(
+        cls,
+        heights: np.ndarray,
+        spacing: float | tuple[float, float] = 1.0,
+        origin: tuple[float, float] = (0.0, 0.0),
+    ) -> Terrain:
+        """Validate and wrap a 2-D height array (host-side checks, before any compiled work)."""
+        h = np.asarray(heights)
+        if h.ndim != 2:
+            raise ValueError(f"heights must be 2-D (ny, nx), got shape {h.shape}")
+        if h.shape[0] < 2 or h.shape[1] < 2:
+            raise ValueError(f"heights must be at least 2 x 2, got shape {h.shape}")
+        if not np.issubdtype(h.dtype, np.number) or np.issubdtype(h.dtype, np.complexfloating):
+            raise ValueError(f"heights must be real numbers, got dtype {h.dtype}")
+        bad = ~np.isfinite(h)
+        if bad.any():
+            iy, ix = np.argwhere(bad)[0]
+            raise ValueError(
+                f"heights must be finite: {int(bad.sum())} NaN/inf values, first at "
+                f"[iy={iy}, ix={ix}] = {h[iy, ix]}"
+            )
+        sp = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
+        if not np.all(np.isfinite(sp)) or np.any(sp <= 0):
+            raise ValueError(f"spacing must be finite and > 0, got {spacing!r}")
+        org = np.asarray(origin, dtype=np.float64)
+        if org.shape != (2,) or not np.all(np.isfinite(org)):
+            raise ValueError(f"origin must be two finite numbers (x, y), got {origin!r}")
+        return cls(
+            heights=jnp.asarray(h, dtype=jnp.float32),
+            spacing=jnp.asarray(sp, dtype=jnp.float32),
+            origin=jnp.asarray(org, dtype=jnp.float32),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path, **kwargs) -> Terrain:
+        """Load a heightmap file (.npy, .npz, .png/.jpg grey-scale image, .tif/.tiff GeoTIFF).
+
+        See :func:`jaxpath.terrain.loaders.load` for the formats and keyword arguments.
+        """
+        from jaxpath.terrain.loaders import load
+
+        return load(path, **kwargs)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(ny, nx)``."""
+        return tuple(self.heights.shape[-2:])
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` of the grid points, host floats."""
+        ny, nx = self.shape
+        ox, oy = (float(v) for v in np.asarray(self.origin))
+        dx, dy = (float(v) for v in np.asarray(self.spacing))
+        return (ox, ox + (nx - 1) * dx, oy, oy + (ny - 1) * dy)
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether world ``(x, y)`` lies inside the grid's extent (host-side)."""
+        x0, x1, y0, y1 = self.extent
+        return bool(x0 <= x <= x1 and y0 <= y <= y1)
+
+    def height(self, x, y) -> jax.Array:
+        """Bilinear height at world ``(x, y)``; see :func:`height_at`."""
+        return height_at(self, x, y)
+
+
+def grid_coords(terrain: Terrain, x: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Fractional grid coordinates ``(fx, fy)`` of world ``(x, y)``, clamped to the grid."""
+    ny, nx = terrain.heights.shape
+    fx = jnp.clip((x - terrain.origin[0]) / terrain.spacing[0], 0.0, nx - 1.0)
+    fy = jnp.clip((y - terrain.origin[1]) / terrain.spacing[1], 0.0, ny - 1.0)
+    return fx, fy
+
+
+def height_at(terrain: Terrain, x: jax.Array, y: jax.Array) -> jax.Array:
+    """Bilinear terrain height at world ``(x, y)`` (any matching shapes).
+
+    Points outside the grid take the height at the nearest edge (clamped coordinates).
+    """
+    h = terrain.heights
+    ny, nx = h.shape
+    fx, fy = grid_coords(terrain, x, y)
+    ix = jnp.clip(jnp.floor(fx), 0, nx - 2).astype(jnp.int32)
+    iy = jnp.clip(jnp.floor(fy), 0, ny - 2).astype(jnp.int32)
+    tx = fx - ix
+    ty = fy - iy
+    h00 = h[iy, ix]
+    h01 = h[iy, ix + 1]
+    h10 = h[iy + 1, ix]
+    h11 = h[iy + 1, ix + 1]
+    return (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
