@@ -158,6 +158,7 @@ class Evaluation:
       feasible: ``(N,)`` bool, f1 = f2 = f3 = 0.
       sample_cost: ``(N, S)`` per-sample hard-constraint cost (bounds-normalised, weighted,
         length excluded), from which the mutations' segment costs are summed.
+      curve: ``(N, S, 3)`` the curve samples.
     """
 
     f1: jax.Array
@@ -170,6 +171,7 @@ class Evaluation:
     cost: jax.Array
     feasible: jax.Array
     sample_cost: jax.Array
+    curve: jax.Array
 
     def terms(self) -> jax.Array:
         """``(N, 4)`` raw f1, f2, f3, f4."""
@@ -336,7 +338,7 @@ def evaluate_population(
     s = settings
     chex.assert_shape(points, (None, s.max_points, 3))
     chex.assert_shape(counts, (points.shape[0],))
-    _, p1, p21, p22, p3, f4 = _raw(terrain, points, counts, s)
+    c, p1, p21, p22, p3, f4 = _raw(terrain, points, counts, s)
     f1, f21, f22, f3 = (jnp.sum(p, axis=1) for p in (p1, p21, p22, p3))
     f2 = f21 + f22
     terms = jnp.stack([f1, f2, f3, f4], axis=-1)
@@ -356,6 +358,7 @@ def evaluate_population(
         cost=normalised @ w,
         feasible=(f1 == 0) & (f2 == 0) & (f3 == 0),
         sample_cost=sample_cost,
+        curve=c,
     )
 
 

@@ -60,10 +60,23 @@ class Terrain:
                 f"heights must be finite: {int(bad.sum())} NaN/inf values, first at "
                 f"[iy={iy}, ix={ix}] = {h[iy, ix]}"
             )
-        sp = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
+        if np.abs(h).max() > np.finfo(np.float32).max:
+            raise ValueError(
+                f"heights must fit float32: max |height| {np.abs(h).max()} > "
+                f"{np.finfo(np.float32).max}"
+            )
+        try:
+            sp = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"spacing must be a number or a pair (dx, dy) of numbers > 0, got {spacing!r}"
+            ) from None
         if not np.all(np.isfinite(sp)) or np.any(sp <= 0):
             raise ValueError(f"spacing must be finite and > 0, got {spacing!r}")
-        org = np.asarray(origin, dtype=np.float64)
+        try:
+            org = np.asarray(origin, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"origin must be two finite numbers (x, y), got {origin!r}") from None
         if org.shape != (2,) or not np.all(np.isfinite(org)):
             raise ValueError(f"origin must be two finite numbers (x, y), got {origin!r}")
         return cls(

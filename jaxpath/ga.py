@@ -1,0 +1,348 @@
+"""The paper's steady-state GA as pure functions: ``init`` then ``step``, all in ``lax.scan``.
+
+A generation (SPEC "Genetic algorithm"): ``offspring_pairs = λ`` pairs of parents by
+tournament; one-point crossover with rate ``crossover_rate`` (else copies); each child mutated
+with rate ``mutation_rate`` by the strategy's knowledge-based operator; the better child of
+each pair replaces one of the λ worst individuals (λ = 1 is the paper). The strategy is a
+traced index, so strategies, seeds and same-shaped terrains share one compiled program.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from jaxpath import operators as ops
+from jaxpath import spline
+from jaxpath.cost import CostSettings, box, evaluate_population, normalise
+from jaxpath.cost import _bounds as cost_bounds
+from jaxpath.terrain import Terrain
+
+__all__ = ["STRATEGIES", "GASettings", "GAState", "Records", "init", "run_scan", "step"]
+
+STRATEGIES = ("update", "random_insert_delete", "threshold_insert_delete",
+              "random_insert_delete_update")
+Strategy = Literal["update", "random_insert_delete", "threshold_insert_delete",
+                   "random_insert_delete_update"]
+ANNEALS = ("none", "linear", "cosine", "exponential")
+
+
+@dataclasses.dataclass(frozen=True)
+class GASettings:
+    """Frozen, hashable GA settings (static under ``jit``); defaults are the paper's.
+
+    Attributes:
+      population: individuals (200).
+      generations: steady-state generations (1000).
+      tournament: tournament size k (5).
+      crossover_rate: one-point crossover probability p_c (0.8).
+      mutation_rate: mutation probability p_m per child; ``None`` means the paper's best
+        per strategy: 0.10 for ``update``, 0.15 for the insert/delete strategies.
+      strategy: default mutation strategy, one of :data:`STRATEGIES` (``"update"``).
+      n_init: control points of the initial paths, source and destination included (5).
+      threshold: ``threshold_insert_delete`` inserts while ``count <= threshold`` and
+        deletes above; ``None`` means ``n_init``.
+      offspring_pairs: λ, pairs per generation (1, the paper; > 1 is a vectorised
+        generation: the λ better children replace the λ worst).
+      update_step: ``k`` of eqs. 15-16 (0.1; dimensionless, times the neighbours' difference).
+      update_noise: ``ε`` of eqs. 15-16 as a fraction of the terrain's larger side (0.05);
+        the offset is uniform in ``[-ε, ε]`` per axis.
+      anneal: schedule shrinking ``k`` and ``ε`` over the run, built with optax: ``"none"``
+        (default), ``"linear"``, ``"cosine"`` or ``"exponential"``.
+      anneal_final: the schedule's final factor (0.1).
+
+    Example:
+      >>> GASettings(population=50, generations=100).tournament
+      5
+    """
+
+    population: int = 200
+    generations: int = 1000
+    tournament: int = 5
+    crossover_rate: float = 0.8
+    mutation_rate: float | None = None
+    strategy: Strategy = "update"
+    n_init: int = 5
+    threshold: int | None = None
+    offspring_pairs: int = 1
+    update_step: float = 0.1
+    update_noise: float = 0.05
+    anneal: Literal["none", "linear", "cosine", "exponential"] = "none"
+    anneal_final: float = 0.1
+
+    def __post_init__(self) -> None:
+        def bad(name: str, why: str) -> ValueError:
+            return ValueError(f"GASettings.{name}={getattr(self, name)!r}: {why}")
+
+        for name in ("population", "generations", "tournament", "n_init", "offspring_pairs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise bad(name, "must be an integer")
+        if self.population < 2:
+            raise bad("population", "must be >= 2")
+        if self.tournament < 1:
+            raise bad("tournament", "must be >= 1")
+        if self.population < self.tournament:
+            raise bad("population", f"must be >= tournament={self.tournament}")
+        if self.generations < 1:
+            raise bad("generations", "must be >= 1")
+        if not 1 <= self.offspring_pairs < self.population:
+            raise bad("offspring_pairs", f"must lie in [1, population={self.population})")
+        for name in ("crossover_rate", "mutation_rate"):
+            v = getattr(self, name)
+            if v is None and name == "mutation_rate":
+                continue
+            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise bad(name, "must lie in [0, 1]")
+        if self.strategy not in STRATEGIES:
+            raise bad("strategy", f"must be one of {STRATEGIES}")
+        if self.threshold is not None and (
+            isinstance(self.threshold, bool) or not isinstance(self.threshold, int)
+        ):
+            raise bad("threshold", "must be None or an integer")
+        for name in ("update_step", "update_noise", "anneal_final"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise bad(name, "must be a finite number >= 0")
+        if self.anneal not in ANNEALS:
+            raise bad("anneal", f"must be one of {ANNEALS}")
+
+    def check(self, cost: CostSettings) -> None:
+        """Checks that need the cost settings (the control-point range)."""
+        lo, hi = cost.min_points, cost.max_points
+        if not lo <= self.n_init <= hi:
+            raise ValueError(
+                f"GASettings.n_init={self.n_init} outside [min_points={lo}, max_points={hi}]"
+            )
+        if self.threshold is not None and not lo <= self.threshold <= hi:
+            raise ValueError(
+                f"GASettings.threshold={self.threshold} outside [min_points={lo}, "
+                f"max_points={hi}]"
+            )
+
+    def replace(self, **changes) -> GASettings:
+        """A copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def mutation_rates(self) -> jax.Array:
+        """``(4,)`` mutation rate per strategy index."""
+        if self.mutation_rate is not None:
+            return jnp.full((len(STRATEGIES),), self.mutation_rate, jnp.float32)
+        return jnp.asarray([0.10, 0.15, 0.15, 0.15], jnp.float32)
+
+    def schedule(self) -> optax.Schedule:
+        """Factor on ``update_step`` and ``update_noise`` per generation (optax schedule)."""
+        g, f = self.generations, self.anneal_final
+        if self.anneal == "linear":
+            return optax.linear_schedule(1.0, f, g)
+        if self.anneal == "cosine":
+            return optax.cosine_decay_schedule(1.0, g, alpha=f)
+        if self.anneal == "exponential":
+            return optax.exponential_decay(1.0, g, max(f, 1e-12))
+        return optax.constant_schedule(1.0)
+
+
+def strategy_index(name: str) -> int:
+    """Index of a strategy name in :data:`STRATEGIES` (a clear error for unknown names)."""
+    if name not in STRATEGIES:
+        raise ValueError(f"unknown strategy {name!r}; expected one of {STRATEGIES}")
+    return STRATEGIES.index(name)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GAState:
+    """One run's state (a pytree; a batch of runs stacks every leaf).
+
+    Attributes:
+      points: ``(P, n_max, 3)`` population; ``counts`` ``(P,)``.
+      terms: ``(P, 4)`` raw f1, f2, f3, f4; ``feasible`` ``(P, 3)`` bool per hard constraint.
+      cost: ``(P,)`` normalised weighted cost.
+      key: the PRNG key; ``generation``: generations done (int32 scalar).
+      strategy: strategy index (int32 scalar), traced so strategies share a program.
+      source, destination: ``(3,)``.
+    """
+
+    points: jax.Array
+    counts: jax.Array
+    terms: jax.Array
+    feasible: jax.Array
+    cost: jax.Array
+    key: jax.Array
+    generation: jax.Array
+    strategy: jax.Array
+    source: jax.Array
+    destination: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Records:
+    """Per-generation records (each leaf leads with the generation axis).
+
+    Attributes:
+      best_cost, mean_cost: ``(G,)``.
+      best_terms: ``(G, 4)`` raw f1, f2, f3, f4 of the best individual.
+      satisfied: ``(G, 3)`` individuals with f1 = 0, f2 = 0, f3 = 0.
+      feasible: ``(G,)`` individuals satisfying all three.
+      best_count: ``(G,)`` control points of the best individual.
+    """
+
+    best_cost: jax.Array
+    mean_cost: jax.Array
+    best_terms: jax.Array
+    satisfied: jax.Array
+    feasible: jax.Array
+    best_count: jax.Array
+
+
+def _score(terrain, points, counts, cs: CostSettings):
+    ev = evaluate_population(terrain, points, counts, cs)
+    flags = jnp.stack([ev.f1 == 0, ev.f2 == 0, ev.f3 == 0], axis=-1)
+    return ev, ev.terms(), flags
+
+
+def _cost(terrain, terms, points, counts, cs: CostSettings) -> jax.Array:
+    """Weighted normalised cost of raw ``terms`` (population mode: over these rows)."""
+    bounds = cost_bounds(terrain, points, counts, cs)
+    return normalise(terms, bounds, cs) @ jnp.asarray(cs.weights, jnp.float32)
+
+
+def init(
+    key: jax.Array,
+    terrain: Terrain,
+    source: jax.Array,
+    destination: jax.Array,
+    cs: CostSettings,
+    gs: GASettings,
+    strategy: jax.Array | int = 0,
+) -> GAState:
+    """The initial population (traceable): ``n_init`` control points per path, interior
+    x and y uniform over the terrain, z uniform in the feasible band; padding repeats the
+    destination."""
+    k_pop, k_xy, k_z, key = jax.random.split(key, 4)
+    lo, hi = box(terrain, cs)
+    p, n_max, n = gs.population, cs.max_points, gs.n_init
+    xy = jax.random.uniform(k_xy, (p, n_max, 2), minval=lo[:2], maxval=hi[:2])
+    z = ops.band_z(k_z, terrain, xy[..., 0], xy[..., 1], cs.d_min, cs.d_max)
+    pts = jnp.concatenate([xy, jnp.clip(z, lo[2], hi[2])[..., None]], axis=-1)
+    k = jnp.arange(n_max)[None, :, None]
+    pts = jnp.where(k == 0, source, jnp.where(k >= n - 1, destination, pts))
+    counts = jnp.full((p,), n, jnp.int32)
+    _, terms, flags = _score(terrain, pts, counts, cs)
+    return GAState(
+        points=pts,
+        counts=counts,
+        terms=terms,
+        feasible=flags,
+        cost=_cost(terrain, terms, pts, counts, cs),
+        key=key,
+        generation=jnp.int32(0),
+        strategy=jnp.asarray(strategy, jnp.int32),
+        source=jnp.asarray(source, jnp.float32),
+        destination=jnp.asarray(destination, jnp.float32),
+    )
+
+
+def _choose_ops(key, counts, strategy, rate, threshold):
+    """Mutation operator per child, by strategy (traced) and rate."""
+    k_rate, k_two, k_three = jax.random.split(key, 3)
+    m = counts.shape[0]
+    mutate = jax.random.uniform(k_rate, (m,)) < rate
+    ins_del = jnp.where(jax.random.bernoulli(k_two, 0.5, (m,)), ops.OP_INSERT, ops.OP_DELETE)
+    coin = jax.random.randint(k_three, (m,), 0, 3)
+    op = jnp.select(
+        [strategy == 0, strategy == 1, strategy == 2],
+        [
+            jnp.full((m,), ops.OP_UPDATE),
+            ins_del,
+            jnp.where(counts <= threshold, ops.OP_INSERT, ops.OP_DELETE),
+        ],
+        jnp.asarray([ops.OP_UPDATE, ops.OP_INSERT, ops.OP_DELETE])[coin],
+    )
+    return jnp.where(mutate, op, ops.OP_NONE)
+
+
+def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
+    """One generation. Returns ``(new_state, records of this generation)``."""
+    lam = gs.offspring_pairs
+    key, k_sel, k_cx, k_cxr, k_op, k_mut = jax.random.split(state.key, 6)
+    lo, hi = box(terrain, cs)
+
+    # Selection and crossover of λ pairs.
+    parents = ops.tournament(k_sel, state.cost, gs.tournament, 2 * lam)
+    a, b = parents[:lam], parents[lam:]
+    c1, n1, c2, n2 = jax.vmap(ops.crossover, in_axes=(0, 0, 0, 0, 0, None))(
+        jax.random.split(k_cx, lam), state.points[a], state.counts[a], state.points[b],
+        state.counts[b], cs.min_points,
+    )
+    cross = jax.random.uniform(k_cxr, (lam,)) < gs.crossover_rate
+    c1 = jnp.where(cross[:, None, None], c1, state.points[a])
+    n1 = jnp.where(cross, n1, state.counts[a])
+    c2 = jnp.where(cross[:, None, None], c2, state.points[b])
+    n2 = jnp.where(cross, n2, state.counts[b])
+    kids = jnp.concatenate([c1, c2])
+    kn = jnp.concatenate([n1, n2])
+
+    # Knowledge-based mutation, driven by each child's own per-sample costs.
+    ev = evaluate_population(terrain, kids, kn, cs)
+    threshold = gs.n_init if gs.threshold is None else gs.threshold
+    op = _choose_ops(k_op, kn, state.strategy, gs.mutation_rates()[state.strategy], threshold)
+    factor = gs.schedule()(state.generation)
+    extent = jnp.max(hi[:2] - lo[:2])
+    segs = jnp.asarray(spline.segment_table(cs.min_points, cs.max_points, cs.samples))
+    kids, kn = jax.vmap(
+        lambda k, p, n, q, c, sg, o: ops.mutate(
+            k, terrain, p, n, q, c, sg, o, step=gs.update_step * factor,
+            noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
+            lower=lo, upper=hi, min_points=cs.min_points,
+        )
+    )(jax.random.split(k_mut, 2 * lam), kids, kn, ev.sample_cost, ev.curve,
+      segs[kn - cs.min_points], op)
+
+    _, kterms, kflags = _score(terrain, kids, kn, cs)
+
+    # Survivor selection: each pair's better child replaces one of the λ worst.
+    all_pts = jnp.concatenate([state.points, kids])
+    all_n = jnp.concatenate([state.counts, kn])
+    all_terms = jnp.concatenate([state.terms, kterms])
+    all_cost = _cost(terrain, all_terms, all_pts, all_n, cs)
+    pop_cost, kid_cost = all_cost[: gs.population], all_cost[gs.population :]
+    first = kid_cost[:lam] <= kid_cost[lam:]
+    win = jnp.where(first, jnp.arange(lam), jnp.arange(lam) + lam)
+    _, worst = jax.lax.top_k(pop_cost, lam)
+    points = state.points.at[worst].set(kids[win])
+    counts = state.counts.at[worst].set(kn[win])
+    terms = state.terms.at[worst].set(kterms[win])
+    feasible = state.feasible.at[worst].set(kflags[win])
+    if cs.normalisation == "population":
+        cost = _cost(terrain, terms, points, counts, cs)
+    else:
+        cost = pop_cost.at[worst].set(kid_cost[win])
+
+    best = jnp.argmin(cost)
+    rec = Records(
+        best_cost=cost[best],
+        mean_cost=jnp.mean(cost),
+        best_terms=terms[best],
+        satisfied=jnp.sum(feasible, axis=0).astype(jnp.int32),
+        feasible=jnp.sum(jnp.all(feasible, axis=1)).astype(jnp.int32),
+        best_count=counts[best],
+    )
+    new = dataclasses.replace(
+        state, points=points, counts=counts, terms=terms, feasible=feasible, cost=cost,
+        key=key, generation=state.generation + 1,
+    )
+    return new, rec
+
+
+def run_scan(
+    state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, length: int
+) -> tuple[GAState, Records]:
+    """``length`` generations in one ``lax.scan`` (traceable)."""
+    return jax.lax.scan(lambda s, _: step(s, terrain, cs, gs), state, None, length=length)

@@ -1,0 +1,210 @@
+"""Results and checkpoints on disk: ``.npz`` arrays plus readable JSON, written atomically.
+
+A saved run is ``<stem>.npz`` (every array of the :class:`~jaxpath.planner.Result`) and
+``<stem>.json`` (format version, settings, a per-run summary). Each file is written to a
+temporary name in the same folder, flushed and renamed, so a crash never leaves a half-written
+result and never destroys an earlier one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxpath.cost import CostSettings
+from jaxpath.ga import STRATEGIES, GASettings, GAState, Records
+
+__all__ = [
+    "FORMAT_VERSION",
+    "load_checkpoint",
+    "load_result",
+    "save_checkpoint",
+    "save_result",
+    "write_atomic",
+]
+
+FORMAT_VERSION = 1
+
+
+def write_atomic(path: str | Path, write) -> Path:
+    """Call ``write(file_object)`` on a temporary file beside ``path``, then rename it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    text = json.dumps(obj, indent=2, sort_keys=False) + "\n"
+    write_atomic(path, lambda f: f.write(text.encode()))
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    write_atomic(path, lambda f: np.savez(f, **arrays))
+
+
+def settings_dict(cs: CostSettings, gs: GASettings) -> dict[str, Any]:
+    """Both settings as plain JSON-able dicts."""
+    return {"cost": dataclasses.asdict(cs), "ga": dataclasses.asdict(gs)}
+
+
+def settings_from_dict(d: dict[str, Any]) -> tuple[CostSettings, GASettings]:
+    """Inverse of :func:`settings_dict` (validated again)."""
+    return CostSettings(**d["cost"]), GASettings(**d["ga"])
+
+
+def _stem(path: str | Path) -> Path:
+    p = Path(path)
+    return p.with_suffix("") if p.suffix in (".npz", ".json") else p
+
+
+def _flatten(prefix: str, obj) -> dict[str, np.ndarray]:
+    return {f"{prefix}.{f.name}": np.asarray(getattr(obj, f.name))
+            for f in dataclasses.fields(obj)}
+
+
+def _unflatten(cls, prefix: str, z) -> Any:
+    return cls(**{f.name: np.asarray(z[f"{prefix}.{f.name}"]) for f in dataclasses.fields(cls)})
+
+
+def save_result(result, path: str | Path) -> tuple[Path, Path]:
+    """Save a :class:`~jaxpath.planner.Result` as ``<stem>.npz`` and ``<stem>.json``.
+
+    Returns the two paths. The JSON holds the format version, the settings and, per run, the
+    seed, strategy, best path (control points), raw terms, cost and feasibility.
+    """
+    stem = _stem(path)
+    arrays = {
+        "best_points": result.best_points,
+        "best_counts": result.best_counts,
+        "best_terms": result.best_terms,
+        "dense": result.dense,
+        "seeds": result.seeds,
+        "strategies": result.strategies,
+        **_flatten("history", result.history),
+        **_flatten("final", result.final),
+    }
+    npz, js = stem.with_suffix(".npz"), stem.with_suffix(".json")
+    _write_npz(npz, arrays)
+    runs = []
+    for i in range(result.seeds.size):
+        f1, f2, f3, f4, cost = (float(v) for v in result.best_terms[i])
+        runs.append({
+            "seed": int(result.seeds[i]),
+            "strategy": STRATEGIES[int(result.strategies[i])],
+            "control_points": result.path(i).astype(float).round(4).tolist(),
+            "f1": f1, "f2": f2, "f3": f3, "length": f4, "cost": cost,
+            "feasible": bool(result.feasible[i]),
+            "dense_feasible": bool(result.dense_feasible[i]),
+            "dense": dict(zip(("f1", "f2", "f3", "length"),
+                              (float(v) for v in result.dense[i, :4]), strict=True)),
+        })
+    _write_json(js, {
+        "format": "jaxpath-result",
+        "format_version": FORMAT_VERSION,
+        "arrays": npz.name,
+        "settings": settings_dict(result.cost_settings, result.ga_settings),
+        "dense_samples": int(result.dense_samples),
+        "wall_s": float(result.wall_s),
+        "runs": runs,
+    })
+    return npz, js
+
+
+def _read_json(path: Path, kind: str) -> dict[str, Any]:
+    if not path.is_file():
+        raise FileNotFoundError(f"no {kind} file at {path}")
+    try:
+        meta = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path} is not valid JSON: {e}") from e
+    if meta.get("format") != kind or meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(
+            f"{path} is not a {kind} of format version {FORMAT_VERSION} "
+            f"(format={meta.get('format')!r}, version={meta.get('format_version')!r})"
+        )
+    return meta
+
+
+def load_result(path: str | Path):
+    """Load a result saved by :func:`save_result` (give the ``.json``, ``.npz`` or stem)."""
+    from jaxpath.planner import Result
+
+    stem = _stem(path)
+    meta = _read_json(stem.with_suffix(".json"), "jaxpath-result")
+    cs, gs = settings_from_dict(meta["settings"])
+    with np.load(stem.with_suffix(".npz")) as z:
+        return Result(
+            best_points=z["best_points"],
+            best_counts=z["best_counts"],
+            best_terms=z["best_terms"],
+            history=_unflatten(Records, "history", z),
+            final=_unflatten(GAState, "final", z),
+            dense=z["dense"],
+            dense_samples=int(meta["dense_samples"]),
+            seeds=z["seeds"],
+            strategies=z["strategies"],
+            cost_settings=cs,
+            ga_settings=gs,
+            wall_s=float(meta["wall_s"]),
+        )
+
+
+def save_checkpoint(path, state: GAState, history: list[Records], seeds, strategies,
+                    cs: CostSettings, gs: GASettings) -> Path:
+    """Write a resumable checkpoint (one ``.npz`` with the settings as embedded JSON)."""
+    import jax
+
+    hist = jax.tree.map(lambda *h: np.concatenate(h, axis=1), *history)
+    meta = {"format": "jaxpath-checkpoint", "format_version": FORMAT_VERSION,
+            "settings": settings_dict(cs, gs)}
+    arrays = {
+        "meta": np.asarray(json.dumps(meta)),
+        "seeds": np.asarray(seeds),
+        "strategies": np.asarray(strategies),
+        **_flatten("state", jax.device_get(state)),
+        **_flatten("history", hist),
+    }
+    path = Path(path)
+    _write_npz(path, arrays)
+    return path
+
+
+def load_checkpoint(path, seeds, strategies, cs: CostSettings, gs: GASettings):
+    """Read a checkpoint for a run with exactly these seeds, strategies and settings.
+
+    Returns ``(state, [history])``. A mismatch raises ``ValueError`` naming what differs.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    with np.load(path) as z:
+        meta = json.loads(str(z["meta"]))
+        if meta.get("format") != "jaxpath-checkpoint" or meta.get("format_version") != (
+            FORMAT_VERSION
+        ):
+            raise ValueError(f"{path} is not a jaxpath checkpoint of version {FORMAT_VERSION}")
+        saved_cs, saved_gs = settings_from_dict(meta["settings"])
+        if (saved_cs, saved_gs) != (cs, gs):
+            raise ValueError(f"{path} was written with other settings: {meta['settings']}")
+        if not np.array_equal(z["seeds"], seeds) or not np.array_equal(z["strategies"],
+                                                                       strategies):
+            raise ValueError(f"{path} was written for other seeds or strategies")
+        state = _unflatten(GAState, "state", z)
+        history = _unflatten(Records, "history", z)
+    return state, [history]

@@ -1,0 +1,199 @@
+"""GA operators over one padded chromosome ``(points[n_max, 3], count)``; vmap them.
+
+Every operator is pure, branch-free (``jnp.where`` on masks, gathers with clipped indices) and
+never reads padding rows: rows ``>= count`` may hold anything finite. Indices follow SPEC:
+row 0 is the source and row ``count - 1`` the destination; neither is ever moved.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxpath.terrain import Terrain, height_at
+
+__all__ = [
+    "OP_DELETE",
+    "OP_INSERT",
+    "OP_NONE",
+    "OP_UPDATE",
+    "band_z",
+    "crossover",
+    "delete_point",
+    "insert_point",
+    "tournament",
+    "update_point",
+    "worst_index",
+]
+
+OP_NONE, OP_UPDATE, OP_INSERT, OP_DELETE = 0, 1, 2, 3
+
+
+def tournament(key: jax.Array, cost: jax.Array, size: int, num: int) -> jax.Array:
+    """``num`` tournament winners ``(num,)`` int32: the lowest cost of ``size`` uniform draws."""
+    entrants = jax.random.randint(key, (num, size), 0, cost.shape[0])
+    return jnp.take_along_axis(entrants, jnp.argmin(cost[entrants], axis=1)[:, None], 1)[:, 0]
+
+
+def _shift_rows(points: jax.Array, src: jax.Array) -> jax.Array:
+    """``points[clip(src)]`` row by row: the gather every length-changing operator uses."""
+    return points[jnp.clip(src, 0, points.shape[0] - 1)]
+
+
+def crossover(
+    key: jax.Array,
+    a: jax.Array,
+    na: jax.Array,
+    b: jax.Array,
+    nb: jax.Array,
+    min_points: int,
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """One-point crossover on variable lengths.
+
+    Cuts ``a`` after its first ``i`` points and ``b`` after its first ``j``; the children are
+    ``a[:i] + b[j:]`` and ``b[:j] + a[i:]``. ``(i, j)`` is uniform over the cuts with
+    ``1 <= i <= na - 1``, ``1 <= j <= nb - 1`` that keep both counts in
+    ``[min_points, n_max]`` (``i = j`` always qualifies), so the source stays first and the
+    destination last.
+
+    Returns:
+      ``(child1, n1, child2, n2)``.
+    """
+    n_max = a.shape[0]
+    cut = jnp.arange(n_max)
+    i, j = cut[:, None], cut[None, :]
+    n1 = i + nb - j
+    n2 = j + na - i
+    ok = (
+        (i >= 1) & (i <= na - 1) & (j >= 1) & (j <= nb - 1)
+        & (n1 >= min_points) & (n1 <= n_max) & (n2 >= min_points) & (n2 <= n_max)
+    )
+    flat = jax.random.categorical(key, jnp.where(ok, 0.0, -jnp.inf).ravel())
+    ci, cj = flat // n_max, flat % n_max
+    k = jnp.arange(n_max)
+    child1 = jnp.where((k < ci)[:, None], a, _shift_rows(b, k - ci + cj))
+    child2 = jnp.where((k < cj)[:, None], b, _shift_rows(a, k - cj + ci))
+    return child1, ci + nb - cj, child2, cj + na - ci
+
+
+def insert_point(
+    points: jax.Array, count: jax.Array, segment: jax.Array, new: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """Insert ``new`` ``(3,)`` between control points ``segment`` and ``segment + 1``.
+
+    A no-op when the chromosome is full (``count == n_max``).
+    """
+    n_max = points.shape[0]
+    k = jnp.arange(n_max)
+    out = jnp.where((k <= segment)[:, None], points, _shift_rows(points, k - 1))
+    out = jnp.where((k == segment + 1)[:, None], new[None, :], out)
+    full = count >= n_max
+    return jnp.where(full, points, out), jnp.where(full, count, count + 1)
+
+
+def delete_point(
+    points: jax.Array, count: jax.Array, index: jax.Array, min_points: int
+) -> tuple[jax.Array, jax.Array]:
+    """Remove interior control point ``index``; a no-op at ``count == min_points``."""
+    k = jnp.arange(points.shape[0])
+    out = jnp.where((k < index)[:, None], points, _shift_rows(points, k + 1))
+    keep = (count <= min_points) | (index < 1) | (index > count - 2)
+    return jnp.where(keep, points, out), jnp.where(keep, count, count - 1)
+
+
+def update_point(points: jax.Array, index: jax.Array, new: jax.Array) -> jax.Array:
+    """Replace control point ``index`` by ``new`` ``(3,)`` (callers pick an interior index)."""
+    return points.at[index].set(new)
+
+
+def band_z(
+    key: jax.Array, terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, d_max: float
+) -> jax.Array:
+    """z uniform in the feasible band ``[h + d_min, h + d_max]`` above ``(x, y)``.
+
+    The same distribution as the paper's re-draw-until-feasible, without the loop.
+    """
+    h = height_at(terrain, x, y)
+    return h + jax.random.uniform(key, jnp.shape(x), minval=d_min, maxval=d_max)
+
+
+def worst_index(key: jax.Array, cost: jax.Array) -> jax.Array:
+    """``argmax`` of ``cost`` with ties broken uniformly at random (``-inf`` never wins
+    unless every entry is ``-inf``).
+
+    Ties matter: a feasible path has all-zero segment costs, and a fixed tie-break would
+    always pick the first point.
+    """
+    top = jnp.max(cost)
+    tied = cost >= top
+    return jax.random.categorical(key, jnp.where(tied, 0.0, -jnp.inf))
+
+
+def mutate(
+    key: jax.Array,
+    terrain: Terrain,
+    points: jax.Array,
+    count: jax.Array,
+    sample_cost: jax.Array,
+    curve: jax.Array,
+    segments: jax.Array,
+    op: jax.Array,
+    *,
+    step: jax.Array,
+    noise: jax.Array,
+    d_min: float,
+    d_max: float,
+    lower: jax.Array,
+    upper: jax.Array,
+    min_points: int,
+) -> tuple[jax.Array, jax.Array]:
+    """The paper's knowledge-based mutations, one chromosome, ``op`` chosen per call.
+
+    Args:
+      sample_cost: ``(S,)`` hard-constraint cost per curve sample (length excluded).
+      curve: ``(S, 3)`` the chromosome's curve samples.
+      segments: ``(S,)`` segment index of each sample (for this ``count``).
+      op: ``OP_NONE``, ``OP_UPDATE`` (eqs. 15-16 on the worst interior point), ``OP_INSERT``
+        (a new point at the worst segment's worst sample) or ``OP_DELETE`` (the worst
+        interior point).
+      step, noise: ``k`` and ``ε`` of eqs. 15-16 (ε in world units; the offset is uniform
+        in ``[-ε, ε]`` per axis).
+      lower, upper: ``(3,)`` the flight box; new points are clipped into it.
+    Returns:
+      ``(points, count)``.
+    """
+    k_seg, k_pt, k_eps, k_z, k_smp = jax.random.split(key, 5)
+    n_max = points.shape[0]
+    seg_ids = jnp.arange(n_max - 1)
+    seg_cost = jnp.sum(jnp.where(segments[:, None] == seg_ids, sample_cost[:, None], 0.0), 0)
+    seg_cost = jnp.where(seg_ids <= count - 2, seg_cost, -jnp.inf)
+    k = jnp.arange(n_max)
+    left = jnp.concatenate([jnp.zeros(1), seg_cost])[:n_max]
+    right = jnp.concatenate([seg_cost, jnp.zeros(1)])
+    interior = (k >= 1) & (k <= count - 2)
+    worst_pt = worst_index(k_pt, jnp.where(interior, left + right, -jnp.inf))
+
+    # Update (eqs. 15-16): move along the neighbours' difference plus noise, z in the band.
+    delta = points[worst_pt + 1, :2] - points[worst_pt - 1, :2]
+    eps = jax.random.uniform(k_eps, (2,), minval=-1.0, maxval=1.0) * noise
+    xy = jnp.clip(points[worst_pt, :2] + step * delta + eps, lower[:2], upper[:2])
+    k_z1, k_z2 = jax.random.split(k_z)
+    z = jnp.clip(band_z(k_z1, terrain, xy[0], xy[1], d_min, d_max), lower[2], upper[2])
+    updated = update_point(points, worst_pt, jnp.concatenate([xy, z[None]]))
+
+    # Insertion at the worst segment's worst sample.
+    worst_seg = worst_index(k_seg, seg_cost)
+    in_seg = segments == worst_seg
+    s_star = worst_index(k_smp, jnp.where(in_seg, sample_cost, -jnp.inf))
+    sxy = jnp.clip(curve[s_star, :2], lower[:2], upper[:2])
+    sz = jnp.clip(band_z(k_z2, terrain, sxy[0], sxy[1], d_min, d_max), lower[2], upper[2])
+    inserted, n_ins = insert_point(points, count, worst_seg, jnp.concatenate([sxy, sz[None]]))
+
+    deleted, n_del = delete_point(points, count, worst_pt, min_points)
+
+    out = jnp.select(
+        [op == OP_UPDATE, op == OP_INSERT, op == OP_DELETE], [updated, inserted, deleted], points
+    )
+    n = jnp.select([op == OP_UPDATE, op == OP_INSERT, op == OP_DELETE], [count, n_ins, n_del],
+                   count)
+    return out, n

@@ -1,0 +1,578 @@
+"""Loaders for real heightmaps: ``.npy``, ``.npz``, grey-scale images and GeoTIFF.
+
+Every loader returns a :class:`~jaxpath.terrain.grid.Terrain` in the project's frame: x east,
+y north, ``heights[iy, ix]`` with y increasing with ``iy`` and ``origin`` the world ``(x, y)``
+of the centre of cell ``(0, 0)`` (the south-west cell). Rasters stored "north-up", top
+(northern) row first -- images, GeoTIFFs, some ``.npz`` -- are flipped row-wise on loading.
+
+Geographic data (cell sizes in degrees, heights in metres) is converted to a local metric
+frame so that lengths and heights share one unit: ``dy = 111200 m * dlat`` and
+``dx = 111200 m * cos(latitude of the grid centre) * dlon`` (the equirectangular
+approximation matplotlib's ``topographic_hillshading`` gallery example uses, there with the
+latitude of one edge), with the origin at ``(0, 0)``. Over a DEM a few tens of km across the
+scale error of that approximation is well under 1 %.
+
+Errors: a missing file raises ``FileNotFoundError``; an unknown extension, an unreadable or
+malformed file, data that is not 2-D, non-finite heights or an ``.npz`` without a suitable
+array raise ``ValueError`` naming the path and the problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import errno
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from jaxpath.terrain.grid import Terrain
+
+__all__ = ["HEIGHT_KEYS", "METRES_PER_DEGREE", "load"]
+
+#: Array names tried, in order, for the heights in an ``.npz`` when ``key`` is not given.
+HEIGHT_KEYS: tuple[str, ...] = ("elevation", "topo", "heights", "z", "dem")
+
+#: Metres per degree of latitude (and of longitude at the equator), as in matplotlib's
+#: hillshading example; the mean-radius value 111 195 m differs by 0.004 %.
+METRES_PER_DEGREE: float = 111_200.0
+
+# Coordinate-vector names in an .npz: (x name, y name, geographic?).
+_VECTOR_KEYS: tuple[tuple[str, str, bool], ...] = (
+    ("longitude", "latitude", True),
+    ("lon", "lat", True),
+    ("x", "y", False),
+)
+# Largest cell size (degrees) for which bounds-style .npz metadata is taken as geographic
+# when ``geographic`` is left to auto-detection: one arc-minute.
+_MAX_AUTO_GEOGRAPHIC_CELL = 1.0 / 60.0 + 1e-12
+# A coordinate vector whose points stray up to this far (in cells) from an evenly spaced grid
+# is taken as that grid (the data untouched); further, the data is resampled onto it.
+_UNIFORM_TOL_CELLS = 0.5
+
+_IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
+_TIFF_EXTS = (".tif", ".tiff")
+
+# GeoTIFF tags and keys.
+_TAG_PIXEL_SCALE = 33550
+_TAG_TIEPOINT = 33922
+_TAG_TRANSFORM = 34264
+_TAG_GEOKEYS = 34735
+_TAG_GDAL_NODATA = 42113
+_KEY_MODEL_TYPE = 1024  # GTModelTypeGeoKey: 1 projected, 2 geographic, 3 geocentric
+_KEY_RASTER_TYPE = 1025  # GTRasterTypeGeoKey: 1 PixelIsArea (default), 2 PixelIsPoint
+
+
+@dataclasses.dataclass
+class _Grid:
+    """A loaded raster in the project's orientation, before scaling and validation."""
+
+    heights: np.ndarray  # (ny, nx), y increasing with the row index
+    spacing: tuple[float, float] = (1.0, 1.0)
+    origin: tuple[float, float] = (0.0, 0.0)
+
+
+def load(
+    path: str | os.PathLike[str],
+    *,
+    spacing: float | tuple[float, float] | None = None,
+    key: str | None = None,
+    height_scale: float = 1.0,
+    geographic: bool | None = None,
+) -> Terrain:
+    """Load a heightmap file into a :class:`Terrain` (chosen by the file's extension).
+
+    Formats and what each stores:
+
+    * ``.npy``: one 2-D array taken as ``heights[iy, ix]`` as it is (row 0 = southern row,
+      no flip). Spacing 1, origin ``(0, 0)``.
+    * ``.npz``: the array ``key`` if given, else the first 2-D real array named one of
+      :data:`HEIGHT_KEYS` (``elevation``, ``topo``, ``heights``, ``z``, ``dem``), else the
+      only 2-D array in the archive. Georeferencing, if present, is read from
+
+      - coordinate vectors ``longitude``/``latitude``, ``lon``/``lat`` (geographic, degrees)
+        or ``x``/``y`` (projected), of lengths ``nx``/``ny``: the cell-centre coordinates of
+        the columns/rows. Decreasing vectors flip the array so y (and x) increase with the
+        index. The grid is the even one over the same span and count (spacing = span /
+        (n - 1)); the heights are kept as stored when every coordinate lies within half a
+        cell of it, and are linearly resampled onto it (with a ``UserWarning``) otherwise.
+        matplotlib's ``topobathy.npz`` is of the first kind: its latitudes are even in
+        Mercator y (row spacing 0.0214..0.0223 deg), at most 0.44 cell off an even grid.
+      - scalars ``dx``, ``dy`` (cell size; ``dy`` defaults to ``dx``) and bounds ``xmin``,
+        ``xmax``, ``ymin``, ``ymax``. The first value of a pair describes row/column 0, so
+        ``ymin > ymax`` means "northern row first" and flips the rows (the layout of
+        matplotlib's ``jacksboro_fault_dem.npz``, whose gallery example places row ``i`` at
+        ``linspace(ymin, ymax, nrows)[i]`` with ``ymin = 36.73 > ymax = 36.45``). When both
+        bounds are given they are taken as outer cell edges if the span is nearer ``n * dx``
+        than ``(n - 1) * dx`` (so the first cell centre is half a cell in), else as centres;
+        a lone ``xmin``/``ymin`` is the centre of cell 0. Bounds without ``dx``/``dy`` are
+        outer cell centres (``spacing = span / (n - 1)``).
+
+      Geographic detection (``geographic=None``): lon/lat vectors are geographic, x/y vectors
+      are not; bounds-style metadata is geographic when all bounds lie in longitude
+      ``[-180, 360]`` / latitude ``[-90, 90]`` ranges and ``dx``, ``dy`` are at most one
+      arc-minute (``1/60`` deg). Geographic grids get metric spacing (module docstring) and
+      origin ``(0, 0)``. Without georeferencing: spacing 1, origin ``(0, 0)``, no flip.
+    * ``.png``, ``.jpg``, ``.jpeg``, ``.bmp``: a grey-scale image (read with Pillow);
+      RGB(A) and palette images are converted to luminance ``0.299 R + 0.587 G + 0.114 B``
+      (ITU-R 601, as Pillow's ``"L"`` mode, without its rounding), alpha ignored. Heights are
+      the pixel values (0..255 for 8-bit, 0..65535 for 16-bit grey) times ``height_scale``.
+      Image row 0 is the top (north), so rows are flipped. Spacing 1, origin ``(0, 0)``. JPEG
+      is lossy: expect compression noise in the heights.
+    * ``.tif``, ``.tiff``: the first page of a (Geo)TIFF, one band, read with tifffile. With
+      ``ModelPixelScaleTag`` (33550) + ``ModelTiepointTag`` (33922), or a non-rotated
+      ``ModelTransformationTag`` (34264), the spacing is the pixel scale and the origin the
+      model coordinates of the centre of the south-west cell after the north-up -> y-up row
+      flip. ``GTRasterTypeGeoKey`` (in ``GeoKeyDirectoryTag`` 34735) selects PixelIsArea (the
+      default: raster coordinate (0, 0) is the outer corner of pixel (0, 0), whose centre is
+      half a cell in) or PixelIsPoint (raster (0, 0) is that pixel's centre). A geographic
+      model (``GTModelTypeGeoKey`` = 2) is converted to metres as above unless
+      ``geographic=False``. Without geotags: spacing 1, origin ``(0, 0)``, rows flipped
+      (row 0 is the top of the image). Nodata: cells equal to ``GDAL_NODATA`` (42113), and
+      NaN cells, are filled with the minimum valid height, with a ``UserWarning`` giving the
+      count (for path planning a filled void reads as low, open ground: check the warning);
+      a raster with no valid cell raises ``ValueError``.
+
+    Args:
+      path: the file. Its extension (case-insensitive) picks the format.
+      spacing: overrides the file's grid spacing ``(dx, dy)`` (one number for both), > 0, in
+        world length units. The origin still comes from the file (computed with the file's
+        own cell size). Default: from the file, else 1.
+      key: the ``.npz`` array to use (only for ``.npz``). Default: see above.
+      height_scale: heights are multiplied by this (finite, non-zero; negative turns
+        positive-down depths into heights). Default 1.
+      geographic: whether an ``.npz``/GeoTIFF's coordinates are longitude/latitude degrees to
+        convert to metres. Default ``None``: detect (see above).
+
+    Returns:
+      A :class:`Terrain` with float32 ``heights`` of shape ``(ny, nx)``.
+
+    Raises:
+      FileNotFoundError: ``path`` does not exist.
+      ValueError: unknown extension, unreadable file, no suitable 2-D array, non-finite
+        heights, bad ``spacing``/``height_scale``/``key``.
+
+    Note: the origin is stored as float32 (the :class:`Terrain` contract), which resolves
+    large projected coordinates (e.g. UTM northings ~5e6 m) only to about 0.5 m.
+
+    Example:
+      >>> from matplotlib.cbook import get_sample_data
+      >>> t = load(get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
+      >>> t.shape
+      (344, 403)
+    """
+    p = Path(os.fspath(path))
+    if not p.exists():
+        raise FileNotFoundError(errno.ENOENT, "terrain file not found", str(p))
+    if p.is_dir():
+        raise ValueError(f"{p}: is a directory, not a terrain file")
+    scale = _check_height_scale(p, height_scale)
+    ext = p.suffix.lower()
+    if key is not None and ext != ".npz":
+        raise ValueError(f"{p}: key={key!r} only applies to .npz files, not {ext or 'no'} files")
+    if geographic and ext not in (".npz", *_TIFF_EXTS):
+        raise ValueError(
+            f"{p}: geographic=True only applies to .npz and GeoTIFF files, not {ext or 'no'} "
+            "files (they carry no coordinates)"
+        )
+
+    if ext == ".npy":
+        grid = _read_npy(p)
+    elif ext == ".npz":
+        grid = _read_npz(p, key, geographic)
+    elif ext in _IMAGE_EXTS:
+        grid = _read_image(p)
+    elif ext in _TIFF_EXTS:
+        grid = _read_tiff(p, geographic)
+    else:
+        raise ValueError(
+            f"{p}: unknown terrain file extension {p.suffix!r}; expected one of .npy, .npz, "
+            f"{', '.join(_IMAGE_EXTS)}, {', '.join(_TIFF_EXTS)}"
+        )
+
+    heights = grid.heights * scale if scale != 1.0 else grid.heights
+    sp = grid.spacing if spacing is None else spacing
+    try:
+        return Terrain.from_array(heights, spacing=sp, origin=grid.origin)
+    except ValueError as e:
+        raise ValueError(f"{p}: {e}") from None
+
+
+# ------------------------------------------------------------------------------------ helpers
+
+
+def _check_height_scale(p: Path, height_scale: object) -> float:
+    try:
+        s = float(height_scale)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{p}: height_scale must be a number, got {height_scale!r}") from None
+    if not math.isfinite(s) or s == 0.0:
+        raise ValueError(f"{p}: height_scale must be finite and non-zero, got {height_scale!r}")
+    return s
+
+
+def _as_heights(p: Path, a: object, what: str) -> np.ndarray:
+    """Check a loaded array is 2-D and real-numeric; return it as float64."""
+    if not isinstance(a, np.ndarray):
+        raise ValueError(f"{p}: {what} is not an array (got {type(a).__name__})")
+    if a.ndim != 2:
+        raise ValueError(f"{p}: {what} must be a 2-D array (ny, nx), got shape {a.shape}")
+    if a.dtype == bool or not (
+        np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)
+    ):
+        raise ValueError(f"{p}: {what} must hold real numbers, got dtype {a.dtype}")
+    return a.astype(np.float64)
+
+
+def _is_2d_real(a: np.ndarray) -> bool:
+    return (
+        a.ndim == 2
+        and a.dtype != bool
+        and (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating))
+    )
+
+
+def _geo_to_metres(dlon: float, dlat: float, lat_centre: float) -> tuple[float, float]:
+    """Degrees -> metres at ``lat_centre`` (equirectangular)."""
+    return (
+        METRES_PER_DEGREE * math.cos(math.radians(lat_centre)) * dlon,
+        METRES_PER_DEGREE * dlat,
+    )
+
+
+# --------------------------------------------------------------------------------------- .npy
+
+
+def _read_npy(p: Path) -> _Grid:
+    try:
+        a = np.load(p, allow_pickle=False)
+    except Exception as e:  # numpy raises ValueError, OSError, EOFError, ... for bad files
+        raise ValueError(f"{p}: not a readable .npy array file ({type(e).__name__}: {e})") from e
+    if not isinstance(a, np.ndarray):
+        a.close()
+        raise ValueError(f"{p}: holds an .npz archive, not a single .npy array; rename it .npz")
+    return _Grid(_as_heights(p, a, "the array"))
+
+
+# --------------------------------------------------------------------------------------- .npz
+
+
+def _read_npz(p: Path, key: str | None, geographic: bool | None) -> _Grid:
+    try:
+        archive = np.load(p, allow_pickle=False)
+    except Exception as e:
+        raise ValueError(f"{p}: not a readable .npz archive ({type(e).__name__}: {e})") from e
+    if isinstance(archive, np.ndarray):
+        raise ValueError(f"{p}: holds a single .npy array, not an .npz archive; rename it .npy")
+    with archive:
+        arrays: dict[str, np.ndarray] = {}
+        for name in archive.files:
+            try:
+                arrays[name] = archive[name]
+            except Exception as e:
+                raise ValueError(
+                    f"{p}: cannot read array {name!r} ({type(e).__name__}: {e})"
+                ) from e
+
+    listing = ", ".join(f"{k} {v.dtype}{list(v.shape)}" for k, v in arrays.items()) or "none"
+    if key is not None:
+        if key not in arrays:
+            raise ValueError(f"{p}: no array named {key!r} in the archive (arrays: {listing})")
+        name = key
+    else:
+        name = next((k for k in HEIGHT_KEYS if k in arrays and _is_2d_real(arrays[k])), "")
+        if not name:
+            candidates = [k for k, v in arrays.items() if _is_2d_real(v)]
+            if not candidates:
+                raise ValueError(f"{p}: no 2-D real array in the archive (arrays: {listing})")
+            if len(candidates) > 1:
+                raise ValueError(
+                    f"{p}: several 2-D arrays ({', '.join(candidates)}) and none named "
+                    f"{'/'.join(HEIGHT_KEYS)}; pass key= to choose"
+                )
+            name = candidates[0]
+    h = _as_heights(p, arrays[name], f"array {name!r}")
+    ny, nx = h.shape
+
+    # Coordinate vectors.
+    for xk, yk, is_geo in _VECTOR_KEYS:
+        if xk in arrays and yk in arrays:
+            xv, yv = arrays[xk], arrays[yk]
+            if xv.shape == (nx,) and yv.shape == (ny,):
+                geo = is_geo if geographic is None else bool(geographic)
+                return _grid_from_vectors(p, h, xv, yv, (xk, yk), geo)
+
+    scalars: dict[str, float] = {}
+    for k in ("dx", "dy", "xmin", "xmax", "ymin", "ymax"):
+        if k in arrays:
+            v = arrays[k]
+            if v.size != 1 or not np.issubdtype(v.dtype, np.number):
+                raise ValueError(f"{p}: {k} must be a single number, got {v.dtype}{list(v.shape)}")
+            scalars[k] = float(v.reshape(()))
+            if not math.isfinite(scalars[k]):
+                raise ValueError(f"{p}: {k} must be finite, got {scalars[k]}")
+    if not scalars:
+        if geographic:
+            raise ValueError(
+                f"{p}: geographic=True but the archive has no coordinates (lon/lat vectors or "
+                "dx/dy/xmin/xmax/ymin/ymax)"
+            )
+        return _Grid(h)
+    return _grid_from_bounds(p, h, scalars, geographic)
+
+
+def _grid_from_vectors(
+    p: Path,
+    h: np.ndarray,
+    xv: np.ndarray,
+    yv: np.ndarray,
+    names: tuple[str, str],
+    geo: bool,
+) -> _Grid:
+    coords = []
+    for axis, (v, name) in enumerate(((xv, names[0]), (yv, names[1]))):
+        v = np.asarray(v, dtype=np.float64)
+        d = np.diff(v)
+        if not np.all(np.isfinite(v)) or not (np.all(d > 0) or np.all(d < 0)):
+            raise ValueError(f"{p}: coordinate vector {name!r} must be finite and strictly monotonic")
+        if d[0] < 0:  # decreasing: flip so the coordinate increases with the index
+            v = v[::-1]
+            h = np.flip(h, axis=1 - axis)
+        coords.append(v)
+    x, y = coords
+    if geo:
+        lat_c = 0.5 * (y[0] + y[-1])
+        x = METRES_PER_DEGREE * math.cos(math.radians(lat_c)) * (x - x[0])
+        y = METRES_PER_DEGREE * (y - y[0])
+    # Take each axis as the even grid over its span; resample if it is far from even.
+    for axis, v, name in ((1, x, names[0]), (0, y, names[1])):
+        even = np.linspace(v[0], v[-1], v.size)
+        step = (v[-1] - v[0]) / (v.size - 1)
+        off = float(np.max(np.abs(v - even)) / step)
+        if off > _UNIFORM_TOL_CELLS:
+            h = _resample_axis(h, v, even, axis)
+            warnings.warn(
+                f"{p}: coordinate vector {name!r} is up to {off:.2f} cells off an even grid; "
+                "heights linearly resampled onto the even grid",
+                UserWarning,
+                stacklevel=4,
+            )
+    dx = (x[-1] - x[0]) / (x.size - 1)
+    dy = (y[-1] - y[0]) / (y.size - 1)
+    origin = (0.0, 0.0) if geo else (float(x[0]), float(y[0]))
+    return _Grid(h, (float(dx), float(dy)), origin)
+
+
+def _resample_axis(h: np.ndarray, src: np.ndarray, dst: np.ndarray, axis: int) -> np.ndarray:
+    """Linear resampling of ``h`` along ``axis`` from increasing positions ``src`` to ``dst``."""
+    j = np.clip(np.searchsorted(src, dst, side="right") - 1, 0, src.size - 2)
+    t = np.clip((dst - src[j]) / (src[j + 1] - src[j]), 0.0, 1.0)
+    lo = np.take(h, j, axis=axis)
+    hi = np.take(h, j + 1, axis=axis)
+    shape = [1, 1]
+    shape[axis] = -1
+    t = t.reshape(shape)
+    return lo * (1.0 - t) + hi * t
+
+
+def _grid_from_bounds(
+    p: Path, h: np.ndarray, s: dict[str, float], geographic: bool | None
+) -> _Grid:
+    ny, nx = h.shape
+    dx = s.get("dx", s.get("dy"))
+    dy = s.get("dy", s.get("dx"))
+    if dx is not None and (dx <= 0 or dy <= 0):
+        raise ValueError(f"{p}: dx and dy must be > 0, got dx={dx}, dy={dy}")
+
+    def axis(lo_key: str, hi_key: str, n: int, d: float | None) -> tuple[float | None, float]:
+        """(position of the first cell centre or None, step), flipping h when reversed."""
+        nonlocal h
+        a, b = s.get(lo_key), s.get(hi_key)
+        if a is None:
+            return None, (d if d is not None else 1.0)
+        if b is None:  # a lone minimum: the centre of cell 0
+            return a, (d if d is not None else 1.0)
+        if a > b:  # first value describes index 0, and it is the larger: reversed axis
+            h = np.flip(h, axis=0 if lo_key == "ymin" else 1)
+            a, b = b, a
+        span = b - a
+        if d is None:  # bounds only: outer cell centres
+            return a, span / (n - 1)
+        edges = abs(span - n * d) < abs(span - (n - 1) * d)
+        return (a + 0.5 * d if edges else a), d
+
+    x0, step_x = axis("xmin", "xmax", nx, dx)
+    y0, step_y = axis("ymin", "ymax", ny, dy)
+    if step_x <= 0 or step_y <= 0:
+        raise ValueError(f"{p}: bounds give a non-positive cell size ({step_x}, {step_y})")
+
+    bounds = [s[k] for k in ("xmin", "xmax", "ymin", "ymax") if k in s]
+    if geographic is None:
+        lons = [s[k] for k in ("xmin", "xmax") if k in s]
+        lats = [s[k] for k in ("ymin", "ymax") if k in s]
+        geographic = bool(
+            lons
+            and lats
+            and all(-180.0 <= v <= 360.0 for v in lons)
+            and all(-90.0 <= v <= 90.0 for v in lats)
+            and max(step_x, step_y) <= _MAX_AUTO_GEOGRAPHIC_CELL
+        )
+    if geographic:
+        lats = [s[k] for k in ("ymin", "ymax") if k in s]
+        if not lats or not bounds:
+            raise ValueError(f"{p}: geographic=True needs ymin/ymax latitudes in the archive")
+        lat_c = sum(lats) / len(lats) if len(lats) == 2 else lats[0] + 0.5 * (ny - 1) * step_y
+        return _Grid(h, _geo_to_metres(step_x, step_y, lat_c), (0.0, 0.0))
+    origin = (x0 if x0 is not None else 0.0, y0 if y0 is not None else 0.0)
+    return _Grid(h, (step_x, step_y), origin)
+
+
+# ------------------------------------------------------------------------------------- images
+
+
+def _read_image(p: Path) -> _Grid:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(p) as im:
+            im.load()
+            mode = im.mode
+            if mode == "1":
+                im = im.convert("L")
+                mode = "L"
+            elif mode in ("P", "PA"):
+                im = im.convert("RGBA")
+                mode = "RGBA"
+            elif mode not in ("L", "LA", "I", "F", "RGB", "RGBA") and not mode.startswith("I;16"):
+                im = im.convert("RGB")
+                mode = "RGB"
+            a = np.asarray(im)
+    except UnidentifiedImageError as e:
+        raise ValueError(f"{p}: not a readable image ({e})") from e
+    except (OSError, ValueError, SyntaxError) as e:
+        raise ValueError(f"{p}: cannot read image ({type(e).__name__}: {e})") from e
+
+    a = a.astype(np.float64)
+    if mode == "LA":
+        a = a[..., 0]
+    elif mode in ("RGB", "RGBA"):
+        a = 0.299 * a[..., 0] + 0.587 * a[..., 1] + 0.114 * a[..., 2]
+    if a.ndim != 2:
+        raise ValueError(f"{p}: image data must be 2-D after grey conversion, got {a.shape}")
+    return _Grid(np.flip(a, axis=0))
+
+
+# ------------------------------------------------------------------------------------ GeoTIFF
+
+
+def _geokeys(p: Path, raw: object) -> dict[int, int]:
+    """Short-valued keys of a GeoKeyDirectoryTag (others are ignored)."""
+    v = [int(x) for x in np.asarray(raw).ravel()]
+    if len(v) < 4:
+        raise ValueError(f"{p}: malformed GeoKeyDirectoryTag (only {len(v)} values)")
+    n = v[3]
+    if len(v) < 4 + 4 * n:
+        raise ValueError(f"{p}: malformed GeoKeyDirectoryTag ({n} keys, {len(v)} values)")
+    keys = {}
+    for i in range(n):
+        key_id, location, _count, value = v[4 + 4 * i : 8 + 4 * i]
+        if location == 0:
+            keys[key_id] = value
+    return keys
+
+
+def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(p) as tif:
+            page = tif.pages[0]
+            a = page.asarray()
+            tags = {t.code: t.value for t in page.tags}
+    except Exception as e:  # tifffile raises TiffFileError, ValueError, struct.error, ...
+        raise ValueError(f"{p}: not a readable TIFF file ({type(e).__name__}: {e})") from e
+
+    a = np.squeeze(np.asarray(a))
+    if a.ndim != 2:
+        raise ValueError(
+            f"{p}: a terrain GeoTIFF must hold one 2-D band, got an array of shape {a.shape}"
+        )
+    h = _as_heights(p, a, "the raster")
+
+    # Nodata: GDAL_NODATA cells and NaNs -> the minimum valid height.
+    invalid = ~np.isfinite(h)
+    if _TAG_GDAL_NODATA in tags:
+        text = str(tags[_TAG_GDAL_NODATA]).strip().strip("\x00").strip()
+        try:
+            nodata = float(text)
+        except ValueError:
+            raise ValueError(f"{p}: unreadable GDAL_NODATA value {text!r}") from None
+        if math.isnan(nodata):
+            pass  # NaNs are already invalid
+        else:
+            invalid |= h == nodata
+    n_bad = int(invalid.sum())
+    if n_bad:
+        if n_bad == h.size:
+            raise ValueError(f"{p}: every cell is nodata/NaN; no valid height")
+        fill = float(h[~invalid].min())
+        h = np.where(invalid, fill, h)
+        warnings.warn(
+            f"{p}: {n_bad} nodata/NaN cells filled with the minimum valid height {fill}",
+            UserWarning,
+            stacklevel=3,
+        )
+
+    ny, nx = h.shape
+    keys = _geokeys(p, tags[_TAG_GEOKEYS]) if _TAG_GEOKEYS in tags else {}
+    scale = tags.get(_TAG_PIXEL_SCALE)
+    tie = tags.get(_TAG_TIEPOINT)
+    transform = tags.get(_TAG_TRANSFORM)
+    if scale is not None and tie is not None:
+        sc = [float(v) for v in np.asarray(scale, dtype=np.float64).ravel()]
+        tp = [float(v) for v in np.asarray(tie, dtype=np.float64).ravel()]
+        if len(sc) < 2 or len(tp) < 6:
+            raise ValueError(f"{p}: malformed ModelPixelScaleTag/ModelTiepointTag")
+        sx, sy = sc[0], sc[1]
+        ti, tj, tx, ty = tp[0], tp[1], tp[3], tp[4]
+    elif transform is not None:
+        m = [float(v) for v in np.asarray(transform, dtype=np.float64).ravel()]
+        if len(m) != 16:
+            raise ValueError(f"{p}: malformed ModelTransformationTag ({len(m)} values)")
+        if m[1] != 0.0 or m[4] != 0.0:
+            raise ValueError(f"{p}: rotated or sheared rasters (ModelTransformationTag) unsupported")
+        sx, sy = m[0], -m[5]
+        ti, tj, tx, ty = 0.0, 0.0, m[3], m[7]
+    else:
+        if geographic:
+            raise ValueError(f"{p}: geographic=True but the TIFF has no georeferencing tags")
+        return _Grid(np.flip(h, axis=0))  # plain image: row 0 on top
+    if not (math.isfinite(sx) and math.isfinite(sy)) or sx == 0.0 or sy == 0.0:
+        raise ValueError(f"{p}: invalid pixel scale ({sx}, {sy})")
+
+    # Raster coordinate of a pixel centre: index + off (PixelIsArea) or index (PixelIsPoint).
+    off = 0.0 if keys.get(_KEY_RASTER_TYPE, 1) == 2 else 0.5
+    # Model x of column c's centre: tx + (c + off - ti) * sx; model y of row r: ty - (r + off
+    # - tj) * sy. North-up (sy > 0): flip rows so y increases with the row index.
+    if sx > 0:
+        x0 = tx + (off - ti) * sx
+    else:
+        h = np.flip(h, axis=1)
+        x0 = tx + (nx - 1 + off - ti) * sx
+    if sy > 0:
+        h = np.flip(h, axis=0)
+        y0 = ty - (ny - 1 + off - tj) * sy
+    else:
+        y0 = ty - (off - tj) * sy
+    dx, dy = abs(sx), abs(sy)
+
+    if geographic is None:
+        geographic = keys.get(_KEY_MODEL_TYPE) == 2
+    if geographic:
+        lat_c = y0 + 0.5 * (ny - 1) * dy
+        if not -90.0 <= lat_c <= 90.0:
+            raise ValueError(f"{p}: geographic raster with centre latitude {lat_c} outside [-90, 90]")
+        return _Grid(h, _geo_to_metres(dx, dy, lat_c), (0.0, 0.0))
+    return _Grid(h, (dx, dy), (x0, y0))
