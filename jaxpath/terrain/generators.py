@@ -216,9 +216,7 @@ def _diamond_square_wrap(size: int, persistence: float, rng: np.random.Generator
     return h
 
 
-def _diamond_square_clamped(
-    size: int, persistence: float, rng: np.random.Generator
-) -> np.ndarray:
+def _diamond_square_clamped(size: int, persistence: float, rng: np.random.Generator) -> np.ndarray:
     """Raw (un-normalised) jME3-style midpoint displacement on a ``(2^N + 1)`` grid, no wrap.
 
     Corners uniform in ``[0, 1)``, first-level offsets uniform in ``[-1, 1]`` (jME3 with
@@ -231,7 +229,7 @@ def _diamond_square_clamped(
     ``(m, m + 1)`` and those between horizontally adjacent corners ``(m + 1, m)``.
     """
     h = np.zeros((size, size), dtype=np.float64)
-    h[0::size - 1, 0::size - 1] = rng.random((2, 2))
+    h[0 :: size - 1, 0 :: size - 1] = rng.random((2, 2))
     half_range = 1.0
     s = size - 1
     while s >= 2:

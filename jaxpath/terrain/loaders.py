@@ -336,7 +336,9 @@ def _grid_from_vectors(
         v = np.asarray(v, dtype=np.float64)
         d = np.diff(v)
         if not np.all(np.isfinite(v)) or not (np.all(d > 0) or np.all(d < 0)):
-            raise ValueError(f"{p}: coordinate vector {name!r} must be finite and strictly monotonic")
+            raise ValueError(
+                f"{p}: coordinate vector {name!r} must be finite and strictly monotonic"
+            )
         if d[0] < 0:  # decreasing: flip so the coordinate increases with the index
             v = v[::-1]
             h = np.flip(h, axis=1 - axis)
@@ -542,7 +544,9 @@ def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
         if len(m) != 16:
             raise ValueError(f"{p}: malformed ModelTransformationTag ({len(m)} values)")
         if m[1] != 0.0 or m[4] != 0.0:
-            raise ValueError(f"{p}: rotated or sheared rasters (ModelTransformationTag) unsupported")
+            raise ValueError(
+                f"{p}: rotated or sheared rasters (ModelTransformationTag) unsupported"
+            )
         sx, sy = m[0], -m[5]
         ti, tj, tx, ty = 0.0, 0.0, m[3], m[7]
     else:
@@ -573,6 +577,8 @@ def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
     if geographic:
         lat_c = y0 + 0.5 * (ny - 1) * dy
         if not -90.0 <= lat_c <= 90.0:
-            raise ValueError(f"{p}: geographic raster with centre latitude {lat_c} outside [-90, 90]")
+            raise ValueError(
+                f"{p}: geographic raster with centre latitude {lat_c} outside [-90, 90]"
+            )
         return _Grid(h, _geo_to_metres(dx, dy, lat_c), (0.0, 0.0))
     return _Grid(h, (dx, dy), (x0, y0))
