@@ -259,17 +259,37 @@ def _sample_curve(points: jax.Array, counts: jax.Array, settings: CostSettings) 
 
 
 def _angle_penalty(c: jax.Array, min_angle: float) -> jax.Array:
-    """``max(0, (Θ - θ_s) / Θ)`` at the interior samples, zero at both ends: ``(N, S)``."""
+    """``max(0, (Θ - θ_s) / Θ)`` at the interior samples, zero at both ends: ``(N, S)``.
+
+    A step no longer than ``1e-5`` of the path's extent counts as zero length (θ = π): in
+    float32 "coincident" samples differ by rounding noise, whose angles mean nothing.
+    """
     a = c[:, :-2] - c[:, 1:-1]
     b = c[:, 2:] - c[:, 1:-1]
-    dot = jnp.sum(a * b, axis=-1)
-    cross = jnp.linalg.norm(jnp.cross(a, b), axis=-1)
-    degenerate = (jnp.sum(a * a, axis=-1) == 0) | (jnp.sum(b * b, axis=-1) == 0)
-    # atan2 is accurate near 0 and π, where arccos of a rounded cosine is not.
-    theta = jnp.where(degenerate, jnp.pi, jnp.arctan2(cross, dot))
+    aa = jnp.sum(a * a, axis=-1)
+    bb = jnp.sum(b * b, axis=-1)
+    extent = jnp.max(jnp.sum((c - c[:, :1]) ** 2, axis=-1), axis=1, keepdims=True)
+    tiny = 1e-10 * extent  # (1e-5 * extent) ** 2
+    degenerate = (aa <= tiny) | (bb <= tiny)
+    cos = jnp.sum(a * b, axis=-1) * jax.lax.rsqrt(jnp.where(degenerate, 1.0, aa * bb))
+    theta = jnp.where(degenerate, jnp.pi, arccos(cos))
     pen = jnp.maximum(0.0, (min_angle - theta) / min_angle)
     zero = jnp.zeros_like(pen[:, :1])
     return jnp.concatenate([zero, pen, zero], axis=1)
+
+
+def arccos(x: jax.Array) -> jax.Array:
+    """``arccos`` by Abramowitz & Stegun 4.4.46 (|error| <= 2e-8 rad, float32-exact here).
+
+    ``jnp.arccos`` lowers to a slow sequence on XLA CPU; this is a few fused multiply-adds.
+    """
+    ax = jnp.minimum(jnp.abs(x), 1.0)
+    poly = jnp.float32(-0.0012624911)
+    for coef in (0.0066700901, -0.0170881256, 0.0308918810, -0.0501743046, 0.0889789874,
+                 -0.2145988016, 1.5707963050):
+        poly = poly * ax + coef
+    r = jnp.sqrt(1.0 - ax) * poly
+    return jnp.where(x < 0, jnp.pi - r, r)
 
 
 def _clearance_penalty(terrain: Terrain, c: jax.Array, d_min: float, r: int) -> jax.Array:

@@ -30,6 +30,7 @@ STRATEGIES = ("update", "random_insert_delete", "threshold_insert_delete",
 Strategy = Literal["update", "random_insert_delete", "threshold_insert_delete",
                    "random_insert_delete_update"]
 ANNEALS = ("none", "linear", "cosine", "exponential")
+RANKINGS = ("weighted", "feasible_first")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +56,12 @@ class GASettings:
       anneal: schedule shrinking ``k`` and ``ε`` over the run, built with optax: ``"none"``
         (default), ``"linear"``, ``"cosine"`` or ``"exponential"``.
       anneal_final: the schedule's final factor (0.1).
+      ranking: what selection, replacement and "best" compare: ``"weighted"`` (default, the
+        paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's rule: a feasible
+        path beats every infeasible one; infeasible paths compare by their normalised
+        constraint violation, feasible ones by cost). With bounds normalisation a unit of
+        band violation weighs about as much as a few units of length, so ``"weighted"``
+        happily trades feasibility for length; ``"feasible_first"`` never does.
 
     Example:
       >>> GASettings(population=50, generations=100).tournament
@@ -74,6 +81,7 @@ class GASettings:
     update_noise: float = 0.05
     anneal: Literal["none", "linear", "cosine", "exponential"] = "none"
     anneal_final: float = 0.1
+    ranking: Literal["weighted", "feasible_first"] = "weighted"
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> ValueError:
@@ -111,6 +119,8 @@ class GASettings:
                 raise bad(name, "must be a finite number >= 0")
         if self.anneal not in ANNEALS:
             raise bad("anneal", f"must be one of {ANNEALS}")
+        if self.ranking not in RANKINGS:
+            raise bad("ranking", f"must be one of {RANKINGS}")
 
     def check(self, cost: CostSettings) -> None:
         """Checks that need the cost settings (the control-point range)."""
@@ -163,6 +173,8 @@ class GAState:
       points: ``(P, n_max, 3)`` population; ``counts`` ``(P,)``.
       terms: ``(P, 4)`` raw f1, f2, f3, f4; ``feasible`` ``(P, 3)`` bool per hard constraint.
       cost: ``(P,)`` normalised weighted cost.
+      rank: ``(P,)`` what the GA minimises (``cost``, or feasibility first; see
+        ``GASettings.ranking``).
       key: the PRNG key; ``generation``: generations done (int32 scalar).
       strategy: strategy index (int32 scalar), traced so strategies share a program.
       source, destination: ``(3,)``.
@@ -173,6 +185,7 @@ class GAState:
     terms: jax.Array
     feasible: jax.Array
     cost: jax.Array
+    rank: jax.Array
     key: jax.Array
     generation: jax.Array
     strategy: jax.Array
@@ -207,10 +220,18 @@ def _score(terrain, points, counts, cs: CostSettings):
     return ev, ev.terms(), flags
 
 
-def _cost(terrain, terms, points, counts, cs: CostSettings) -> jax.Array:
-    """Weighted normalised cost of raw ``terms`` (population mode: over these rows)."""
+def _cost(terrain, terms, points, counts, cs: CostSettings, gs: GASettings):
+    """``(cost, rank)`` of raw ``terms`` (population mode normalises over these rows)."""
     bounds = cost_bounds(terrain, points, counts, cs)
-    return normalise(terms, bounds, cs) @ jnp.asarray(cs.weights, jnp.float32)
+    w = jnp.asarray(cs.weights, jnp.float32)
+    cost = normalise(terms, bounds, cs) @ w
+    if gs.ranking == "weighted":
+        return cost, cost
+    b1, b2, b3 = bounds[:3]
+    violation = w[0] * terms[:, 0] / b1 + w[1] * terms[:, 1] / b2 + w[2] * terms[:, 2] / b3
+    feasible = jnp.all(terms[:, :3] == 0, axis=1)
+    # Feasible costs lie in [0, sum(w)]; every infeasible rank lies above that.
+    return cost, jnp.where(feasible, cost, jnp.sum(w) + 1.0 + violation)
 
 
 def init(
@@ -235,12 +256,14 @@ def init(
     pts = jnp.where(k == 0, source, jnp.where(k >= n - 1, destination, pts))
     counts = jnp.full((p,), n, jnp.int32)
     _, terms, flags = _score(terrain, pts, counts, cs)
+    cost, rank = _cost(terrain, terms, pts, counts, cs, gs)
     return GAState(
         points=pts,
         counts=counts,
         terms=terms,
         feasible=flags,
-        cost=_cost(terrain, terms, pts, counts, cs),
+        cost=cost,
+        rank=rank,
         key=key,
         generation=jnp.int32(0),
         strategy=jnp.asarray(strategy, jnp.int32),
@@ -275,7 +298,7 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     lo, hi = box(terrain, cs)
 
     # Selection and crossover of λ pairs.
-    parents = ops.tournament(k_sel, state.cost, gs.tournament, 2 * lam)
+    parents = ops.tournament(k_sel, state.rank, gs.tournament, 2 * lam)
     a, b = parents[:lam], parents[lam:]
     c1, n1, c2, n2 = jax.vmap(ops.crossover, in_axes=(0, 0, 0, 0, 0, None))(
         jax.random.split(k_cx, lam), state.points[a], state.counts[a], state.points[b],
@@ -311,21 +334,23 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     all_pts = jnp.concatenate([state.points, kids])
     all_n = jnp.concatenate([state.counts, kn])
     all_terms = jnp.concatenate([state.terms, kterms])
-    all_cost = _cost(terrain, all_terms, all_pts, all_n, cs)
-    pop_cost, kid_cost = all_cost[: gs.population], all_cost[gs.population :]
-    first = kid_cost[:lam] <= kid_cost[lam:]
+    all_cost, all_rank = _cost(terrain, all_terms, all_pts, all_n, cs, gs)
+    p = gs.population
+    kid_rank = all_rank[p:]
+    first = kid_rank[:lam] <= kid_rank[lam:]
     win = jnp.where(first, jnp.arange(lam), jnp.arange(lam) + lam)
-    _, worst = jax.lax.top_k(pop_cost, lam)
+    _, worst = jax.lax.top_k(all_rank[:p], lam)
     points = state.points.at[worst].set(kids[win])
     counts = state.counts.at[worst].set(kn[win])
     terms = state.terms.at[worst].set(kterms[win])
     feasible = state.feasible.at[worst].set(kflags[win])
     if cs.normalisation == "population":
-        cost = _cost(terrain, terms, points, counts, cs)
+        cost, rank = _cost(terrain, terms, points, counts, cs, gs)
     else:
-        cost = pop_cost.at[worst].set(kid_cost[win])
+        cost = all_cost[:p].at[worst].set(all_cost[p:][win])
+        rank = all_rank[:p].at[worst].set(kid_rank[win])
 
-    best = jnp.argmin(cost)
+    best = jnp.argmin(rank)
     rec = Records(
         best_cost=cost[best],
         mean_cost=jnp.mean(cost),
@@ -336,7 +361,7 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     )
     new = dataclasses.replace(
         state, points=points, counts=counts, terms=terms, feasible=feasible, cost=cost,
-        key=key, generation=state.generation + 1,
+        rank=rank, key=key, generation=state.generation + 1,
     )
     return new, rec
 

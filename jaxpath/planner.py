@@ -273,7 +273,7 @@ def run(
             )
     history = jax.tree.map(lambda *h: np.concatenate(h, axis=1), *history)
     state = jax.device_get(state)
-    b = np.argmin(state.cost, axis=1)
+    b = np.argmin(state.rank, axis=1)
     rows = np.arange(seeds.size)
     best_points = state.points[rows, b]
     best_counts = state.counts[rows, b]

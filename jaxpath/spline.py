@@ -108,10 +108,37 @@ def segment_table(min_points: int, max_points: int, samples: int) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def local_table(min_points: int, max_points: int, samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Local-support form of :func:`basis_table`: a cubic sample depends on 4 control points.
+
+    Returns ``(first, weights)`` of shapes ``(K, samples)`` int32 and ``(K, samples, 4)``
+    float32 with ``curve(u_s) = sum_a weights[s, a] * P[first[s] + a]``, ``K`` the counts.
+    """
+    table = basis_table(min_points, max_points, samples)
+    k = table.shape[0]
+    first = np.zeros((k, samples), np.int32)
+    weights = np.zeros((k, samples, DEGREE + 1), np.float32)
+    for c in range(k):
+        n = c + min_points
+        nonzero = table[c] > 0
+        first[c] = np.minimum(np.argmax(nonzero, axis=1), n - DEGREE - 1)
+        idx = first[c][:, None] + np.arange(DEGREE + 1)
+        weights[c] = np.take_along_axis(table[c], idx, axis=1)
+    first.setflags(write=False)
+    weights.setflags(write=False)
+    return first, weights
+
+
 def curve(
     points: jax.Array, counts: jax.Array, min_points: int, max_points: int, samples: int
 ) -> jax.Array:
     """Curve samples of a padded population (traceable; no validation).
+
+    Each sample is the weighted sum of its 4 supporting control points (gathered per
+    count), computed relative to the source so that coincident control points give exactly
+    coincident samples in float32; the end samples are the source and destination exactly.
+    Padding rows are never gathered.
 
     Args:
       points: ``(N, max_points, 3)`` control points.
@@ -119,9 +146,17 @@ def curve(
     Returns:
       ``(N, samples, 3)``, float32.
     """
-    table = jnp.asarray(basis_table(min_points, max_points, samples))
-    basis = table[counts - min_points]  # (N, S, n_max): zero columns for padding rows
-    # Padding rows are multiplied by exact zeros; zero them too so inf/NaN padding can't leak.
-    mask = jnp.arange(max_points)[None, :] < counts[:, None]
-    pts = jnp.where(mask[..., None], points, 0.0)
-    return jnp.einsum("nsk,nkd->nsd", basis, pts, precision=jax.lax.Precision.HIGHEST)
+    first, weights = local_table(min_points, max_points, samples)
+    row = counts - min_points
+    idx = jnp.asarray(first)[row]  # (N, S)
+    w = jnp.asarray(weights)[row]  # (N, S, 4)
+    src = points[:, :1]
+    rel = points - src
+    out = jnp.zeros(idx.shape + (3,), points.dtype)
+    for a in range(DEGREE + 1):  # four gathers, unrolled at trace time
+        out = out + w[..., a, None] * jnp.take_along_axis(rel, (idx + a)[..., None], axis=1)
+    out = out + src
+    # The clamped ends are exact: the relative form would round dst - src + src.
+    dst = jnp.take_along_axis(points, (counts - 1)[:, None, None], axis=1)
+    s = jnp.arange(samples)[None, :, None]
+    return jnp.where(s == 0, src, jnp.where(s == samples - 1, dst, out))
