@@ -71,6 +71,14 @@ class CostSettings:
         (default 5..16). Chromosome capacity is ``max_points``.
       z_floor, z_ceiling: the flight box in z; ``None`` means the lowest terrain height and
         the highest terrain height + 2 * d_max.
+      margin: safety margin (terrain units, default 0 = the paper) by which the GA narrows
+        the band to ``[d_min + margin, d_max - margin]``, so that a path feasible at
+        ``samples`` samples stays inside the true band between them too. The dense
+        re-check (:func:`jaxpath.dense_check`) always uses the true band.
+      stop_turns: a turn made at a stop (coincident curve samples, e.g. from repeated
+        control points) is measured between the arriving and the leaving direction
+        (default True). False is SPEC's literal rule (θ = π next to a zero-length step),
+        which a GA exploits by stacking control points to hide sharp corners.
 
     Example:
       >>> s = CostSettings(d_min=5.0, d_max=30.0, samples=64)
@@ -89,12 +97,14 @@ class CostSettings:
     max_points: int = 16
     z_floor: float | None = None
     z_ceiling: float | None = None
+    margin: float = 0.0
+    stop_turns: bool = True
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> ValueError:
             return ValueError(f"CostSettings.{name}={getattr(self, name)!r}: {why}")
 
-        for name in ("d_min", "d_max", "min_angle_deg"):
+        for name in ("d_min", "d_max", "min_angle_deg", "margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise bad(name, "must be a finite number")
@@ -102,6 +112,9 @@ class CostSettings:
             raise bad("d_min", "must be > 0")
         if self.d_max <= self.d_min:
             raise bad("d_max", f"must be > d_min={self.d_min!r}")
+        if self.margin < 0 or self.d_min + self.margin >= self.d_max - self.margin:
+            raise bad("margin", f"must be >= 0 and leave a band: d_min + margin < d_max - margin "
+                                f"(d_min={self.d_min}, d_max={self.d_max})")
         if not 0 < self.min_angle_deg < 180:
             raise bad("min_angle_deg", "must lie in (0, 180) degrees")
         for name in ("samples", "neighbourhood", "min_points", "max_points"):
@@ -123,6 +136,8 @@ class CostSettings:
         if len(w) != 4 or not all(math.isfinite(x) and x >= 0 for x in w):
             raise bad("weights", "must be four finite numbers >= 0 (f1, f2, f3, f4)")
         object.__setattr__(self, "weights", w)
+        if not isinstance(self.stop_turns, bool):
+            raise bad("stop_turns", "must be True or False")
         if self.normalisation not in NORMALISATIONS:
             raise bad("normalisation", f"must be one of {NORMALISATIONS}")
         for name in ("z_floor", "z_ceiling"):
@@ -138,7 +153,7 @@ class CostSettings:
         # Normalise numeric types so equal settings hash equal.
         for name in ("samples", "neighbourhood", "min_points", "max_points"):
             object.__setattr__(self, name, int(getattr(self, name)))
-        for name in ("d_min", "d_max", "min_angle_deg"):
+        for name in ("d_min", "d_max", "min_angle_deg", "margin"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
     def replace(self, **changes) -> CostSettings:
@@ -258,19 +273,32 @@ def _sample_curve(points: jax.Array, counts: jax.Array, settings: CostSettings) 
                         settings.samples)
 
 
-def _angle_penalty(c: jax.Array, min_angle: float) -> jax.Array:
+def _angle_penalty(c: jax.Array, min_angle: float, stop_turns: bool) -> jax.Array:
     """``max(0, (Θ - θ_s) / Θ)`` at the interior samples, zero at both ends: ``(N, S)``.
 
-    A step no longer than ``1e-5`` of the path's extent counts as zero length (θ = π): in
-    float32 "coincident" samples differ by rounding noise, whose angles mean nothing.
+    A step no longer than ``1e-5`` of the path's extent counts as zero length: in float32
+    "coincident" samples differ by rounding noise, whose angles mean nothing. SPEC's rule
+    (``stop_turns=False``) gives a sample next to a zero-length step θ = π. With
+    ``stop_turns=True`` a run of coincident samples is one stop, and its first sample gets
+    the angle between the direction arriving at the stop and the direction leaving it, so
+    repeated control points cannot hide a sharp turn.
     """
-    a = c[:, :-2] - c[:, 1:-1]
-    b = c[:, 2:] - c[:, 1:-1]
+    v = c[:, 1:] - c[:, :-1]  # (N, S - 1, 3) steps
+    vv = jnp.sum(v * v, axis=-1)
+    extent = jnp.max(jnp.sum((c - c[:, :1]) ** 2, axis=-1), axis=1, keepdims=True)
+    moving = vv > 1e-10 * extent  # |step| > 1e-5 * extent
+    a = -v[:, :-1]  # arriving step, seen from sample s = 1 .. S - 2
+    if stop_turns:
+        steps = jnp.arange(v.shape[1])
+        big = v.shape[1]
+        nxt = jax.lax.cummin(jnp.where(moving, steps, big), axis=1, reverse=True)[:, 1:]
+        b = jnp.take_along_axis(v, jnp.minimum(nxt, big - 1)[..., None], axis=1)
+        degenerate = ~moving[:, :-1] | (nxt >= big)
+    else:
+        b = v[:, 1:]
+        degenerate = ~moving[:, :-1] | ~moving[:, 1:]
     aa = jnp.sum(a * a, axis=-1)
     bb = jnp.sum(b * b, axis=-1)
-    extent = jnp.max(jnp.sum((c - c[:, :1]) ** 2, axis=-1), axis=1, keepdims=True)
-    tiny = 1e-10 * extent  # (1e-5 * extent) ** 2
-    degenerate = (aa <= tiny) | (bb <= tiny)
     cos = jnp.sum(a * b, axis=-1) * jax.lax.rsqrt(jnp.where(degenerate, 1.0, aa * bb))
     theta = jnp.where(degenerate, jnp.pi, arccos(cos))
     pen = jnp.maximum(0.0, (min_angle - theta) / min_angle)
@@ -319,9 +347,10 @@ def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings
     c = spline.curve(points, counts, s.min_points, s.max_points, s.samples)
     d = c[..., 2] - height_at(terrain, c[..., 0], c[..., 1])
     p1 = (d <= 0).astype(jnp.float32)
-    p21 = _clearance_penalty(terrain, c, s.d_min, s.neighbourhood)
-    p22 = jnp.maximum(0.0, (d - s.d_max) / s.d_max)
-    p3 = _angle_penalty(c, math.radians(s.min_angle_deg))
+    d_min, d_max = s.d_min + s.margin, s.d_max - s.margin
+    p21 = _clearance_penalty(terrain, c, d_min, s.neighbourhood)
+    p22 = jnp.maximum(0.0, (d - d_max) / d_max)
+    p3 = _angle_penalty(c, math.radians(s.min_angle_deg), s.stop_turns)
     f4 = jnp.sum(jnp.linalg.norm(c[:, 1:] - c[:, :-1], axis=-1), axis=1)
     return c, p1, p21, p22, p3, f4
 
@@ -331,7 +360,8 @@ def _bounds(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSetti
     lo, hi = box(terrain, s)
     S = s.samples
     b1 = jnp.float32(S)
-    b2 = S * (1.0 + jnp.maximum(0.0, (hi[2] - jnp.min(terrain.heights) - s.d_max) / s.d_max))
+    d_max = s.d_max - s.margin  # the box uses the true d_max; the f22 bound the narrowed one
+    b2 = S * (1.0 + jnp.maximum(0.0, (hi[2] - jnp.min(terrain.heights) - d_max) / d_max))
     b3 = jnp.float32(S - 2)
     src = points[:, 0]
     dst = jnp.take_along_axis(points, (counts - 1)[:, None, None], axis=1)[:, 0]
@@ -375,7 +405,7 @@ def evaluate_population(
         f3=f3,
         f4=f4,
         normalised=normalised,
-        cost=normalised @ w,
+        cost=jnp.sum(normalised * w, axis=-1),  # not a dot: batched dots round differently
         feasible=(f1 == 0) & (f2 == 0) & (f3 == 0),
         sample_cost=sample_cost,
         curve=c,

@@ -224,7 +224,7 @@ def _cost(terrain, terms, points, counts, cs: CostSettings, gs: GASettings):
     """``(cost, rank)`` of raw ``terms`` (population mode normalises over these rows)."""
     bounds = cost_bounds(terrain, points, counts, cs)
     w = jnp.asarray(cs.weights, jnp.float32)
-    cost = normalise(terms, bounds, cs) @ w
+    cost = jnp.sum(normalise(terms, bounds, cs) * w, axis=-1)
     if gs.ranking == "weighted":
         return cost, cost
     b1, b2, b3 = bounds[:3]

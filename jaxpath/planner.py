@@ -14,6 +14,7 @@ import functools
 import math
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -128,6 +129,22 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
     return arr.astype(np.float32)
 
 
+def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
+                          cs: CostSettings) -> None:
+    """Warn when an endpoint itself violates the clearance band: then no path is feasible."""
+    probe = cs.replace(samples=3, min_points=4, max_points=4, margin=0.0)
+    pts = np.stack([np.repeat(src[None], 4, 0), np.repeat(dst[None], 4, 0)])
+    t = _first(terrain)
+    ev = evaluate_population(t, jnp.asarray(pts), jnp.full((2,), 4, jnp.int32), probe)
+    for name, f2, p in zip(("source", "destination"), np.asarray(ev.f2), (src, dst),
+                           strict=True):
+        if f2 > 0:
+            warnings.warn(
+                f"{name}={tuple(float(v) for v in p)} is outside the clearance band "
+                f"[d_min={cs.d_min}, d_max={cs.d_max}] of the terrain near it: no path "
+                "from it can be feasible", stacklevel=3)
+
+
 def _first(terrain: Terrain) -> Terrain:
     """The first terrain of a batch (or the terrain itself)."""
     if terrain.heights.ndim == 2:
@@ -185,10 +202,32 @@ def dense_check(
     points = np.asarray(points, np.float32)
     counts = np.asarray(counts, np.int32)
     samples = samples or dense_samples(points, counts, _first(terrain), settings.samples)
-    dense = settings.replace(samples=samples)
+    dense = settings.replace(samples=samples, margin=0.0)
     check_population(points, counts, dense)
     out = _evaluate_each(terrain, points, counts, dense, terrain.heights.ndim == 3)
     return np.asarray(out, np.float64), samples
+
+
+def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
+    """Each run's best path that passes the dense re-check.
+
+    The ``candidates`` best-ranked individuals of every run are re-checked on the dense
+    curve and the best-ranked dense-feasible one is chosen (the best-ranked one when none
+    is). Returns ``(index (B,), dense terms (B, 5), dense samples)``.
+    """
+    runs, pop = state.rank.shape
+    k = min(candidates, pop)
+    order = np.argsort(state.rank, axis=1, kind="stable")[:, :k]  # (B, k)
+    rows = np.arange(runs)[:, None]
+    pts = state.points[rows, order].reshape(runs * k, *state.points.shape[2:])
+    cnt = state.counts[rows, order].reshape(runs * k)
+    if terrain.heights.ndim == 3:
+        terrain = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
+    dense, n_dense = dense_check(terrain, pts, cnt, cs)
+    dense = dense.reshape(runs, k, 5)
+    ok = dense[..., 4] > 0
+    pick = np.where(ok.any(axis=1), np.argmax(ok, axis=1), 0)
+    return order[np.arange(runs), pick], dense[np.arange(runs), pick], n_dense
 
 
 def run(
@@ -241,6 +280,7 @@ def run(
     strat = _as_strategies(strategies, gs.strategy, seeds.size)
     src = _check_endpoint("source", source, terrain)
     dst = _check_endpoint("destination", destination, terrain)
+    _warn_if_outside_band(terrain, src, dst, cs)
     chunk = gs.generations if chunk is None else int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk={chunk} must be >= 1")
@@ -273,12 +313,11 @@ def run(
             )
     history = jax.tree.map(lambda *h: np.concatenate(h, axis=1), *history)
     state = jax.device_get(state)
-    b = np.argmin(state.rank, axis=1)
+    b, dense, n_dense = _pick_best(terrain, state, cs)
     rows = np.arange(seeds.size)
     best_points = state.points[rows, b]
     best_counts = state.counts[rows, b]
     best_terms = np.concatenate([state.terms[rows, b], state.cost[rows, b][:, None]], axis=1)
-    dense, n_dense = dense_check(terrain, best_points, best_counts, cs)
     return Result(
         best_points=best_points,
         best_counts=best_counts,

@@ -210,6 +210,8 @@ def path_terms(
     n_max: int,
     z_floor: float | None = None,
     z_ceiling: float | None = None,
+    margin: float = 0.0,
+    stop_turns: bool = True,
 ) -> dict:
     """Every cost term of one path (control points ``ctrl`` (n, 3)), bounds-normalised.
 
@@ -217,15 +219,23 @@ def path_terms(
     ``curve`` (S, 3), ``segment`` (S,) sample owners, ``segment_cost`` (n-1,), ``point_cost``
     (n,) (0 at both end points), ``feasible``, ``L0``, the hats f1_hat..f4_hat, and ``cost``
     (bounds normalisation).
+
+    ``margin`` narrows the band to [d_min + margin, d_max - margin]. With ``stop_turns`` a
+    run of coincident samples is one stop whose first sample gets the angle between the step
+    arriving at the stop and the first step leaving it (SPEC's literal rule, θ = π next to
+    any zero-length step, when False).
     """
+    d_min, d_max = d_min + margin, d_max - margin
     h = np.asarray(heights, dtype=np.float64)
     ctrl = np.asarray(ctrl, dtype=np.float64)
     n = ctrl.shape[0]
     S = samples
     w1, w2, w3, w4 = (float(w) for w in weights)
     theta_min = math.radians(min_angle_deg)
-    b = bounds(h, spacing, samples=S, d_max=d_max, n_max=n_max, z_floor=z_floor,
+    b = bounds(h, spacing, samples=S, d_max=d_max + margin, n_max=n_max, z_floor=z_floor,
                z_ceiling=z_ceiling)
+    # The box comes from the true d_max; the f22 bound from the narrowed one.
+    b["B2"] = S * (1.0 + max(0.0, (b["z_ceiling"] - float(h.min()) - d_max) / d_max))
 
     c = curve(ctrl, S)
     d = np.zeros(S)
@@ -243,7 +253,17 @@ def path_terms(
     # relative), so "zero length" means <= ZERO_TOL_REL * (1 + max |ctrl|).
     zero_tol = ZERO_TOL_REL * (1.0 + float(np.abs(ctrl).max()))
     for s in range(1, S - 1):
-        theta = _angle(c[s - 1], c[s], c[s + 1], zero_tol)
+        if stop_turns:
+            if _dist(c[s], c[s - 1]) <= zero_tol:
+                continue  # inside a stop: its turn was counted at its first sample
+            t = s
+            while t < S - 1 and _dist(c[t + 1], c[t]) <= zero_tol:
+                t += 1
+            if t == S - 1:
+                continue  # stopped until the end: no turn
+            theta = _angle(c[s - 1], c[s], c[s] + (c[t + 1] - c[t]), zero_tol)
+        else:
+            theta = _angle(c[s - 1], c[s], c[s + 1], zero_tol)
         f3_s[s] = max(0.0, (theta_min - theta) / theta_min)
     f4 = 0.0
     for s in range(S - 1):
@@ -311,6 +331,8 @@ def population_cost(
     normalisation: str = "bounds",
     z_floor: float | None = None,
     z_ceiling: float | None = None,
+    margin: float = 0.0,
+    stop_turns: bool = True,
 ) -> dict:
     """Costs of a list of paths (each (n_i, 3)): dict of (N,) arrays.
 
@@ -323,7 +345,8 @@ def population_cost(
     per = [
         path_terms(heights, spacing, origin, ctrl, d_min=d_min, d_max=d_max,
                    min_angle_deg=min_angle_deg, samples=samples, neighbourhood=neighbourhood,
-                   weights=weights, n_max=n_max, z_floor=z_floor, z_ceiling=z_ceiling)
+                   weights=weights, n_max=n_max, z_floor=z_floor, z_ceiling=z_ceiling,
+                   margin=margin, stop_turns=stop_turns)
         for ctrl in list_of_ctrl
     ]
     keys = ["f1", "f21", "f22", "f2", "f3", "f4", "f1_hat", "f2_hat", "f3_hat", "f4_hat"]

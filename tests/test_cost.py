@@ -57,6 +57,7 @@ def rough_heights(seed: int = 0) -> np.ndarray:
 
 HEIGHTS = rough_heights()
 TERRAIN = Terrain.from_array(HEIGHTS, SPACING, ORIGIN)
+FLAT = Terrain.from_array(np.zeros((NY, NX)), SPACING, ORIGIN)
 
 
 def population(seed: int, n_pop: int = N_POP) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +96,7 @@ def oracle(points, counts, s: CostSettings, heights=HEIGHTS):
     paths = [points[i, :n] for i, n in enumerate(counts)]
     common = dict(d_min=s.d_min, d_max=s.d_max, min_angle_deg=s.min_angle_deg,
                   samples=s.samples, neighbourhood=s.neighbourhood, weights=s.weights,
-                  n_max=s.max_points)
+                  n_max=s.max_points, margin=s.margin, stop_turns=s.stop_turns)
     pop = R.population_cost(heights, SPACING, ORIGIN, paths, normalisation=s.normalisation,
                             **common)
     per = [R.path_terms(heights, SPACING, ORIGIN, p, **common) for p in paths]
@@ -429,3 +430,43 @@ def test_nan_in_padding_is_not_a_live_row():
     b = as_np(evaluate(TERRAIN, clean, counts, BASE))
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+# ---------------------------------------------------------------------------------------------
+# Stops (coincident samples) and the safety margin
+# ---------------------------------------------------------------------------------------------
+def _v_with_stop(k: int) -> np.ndarray:
+    """A V-shaped path whose corner is ``k`` coincident control points (a stop)."""
+    a, corner, b = [X0 + 2, Y0 + 2, 20.0], [X0 + 12, Y1 - 2, 20.0], [X0 + 22, Y0 + 2, 20.0]
+    return np.array([a, a, *([corner] * k), b, b], float)
+
+
+@pytest.mark.parametrize("stop_turns", [True, False])
+def test_a_turn_at_a_stop_matches_the_oracle(stop_turns):
+    s = BASE.replace(stop_turns=stop_turns)
+    ctrl = _v_with_stop(4)
+    pts = np.zeros((1, N_MAX, 3))
+    pts[0, : len(ctrl)] = ctrl
+    counts = np.array([len(ctrl)])
+    got = as_np(jaxpath.evaluate(FLAT, pts, counts, s))
+    pop, _ = oracle(pts, counts, s, heights=np.zeros((NY, NX)))
+    np.testing.assert_allclose(got["f3"], pop["f3"], rtol=1e-4, atol=1e-4)
+    # The V turns by far more than 60 degrees: only the literal rule misses it entirely.
+    assert (pop["f3"][0] > 0.5) == stop_turns
+
+
+def test_margin_narrows_the_band_and_matches_the_oracle():
+    pts, counts = population(5)
+    for m in (0.5, 1.5):
+        s = BASE.replace(margin=m)
+        got = as_np(jaxpath.evaluate(TERRAIN, pts, counts, s))
+        pop, _ = oracle(pts, counts, s)
+        for k in ("f21", "f22", "cost"):
+            np.testing.assert_allclose(got[k], pop[k], rtol=1e-4, atol=1e-3, err_msg=k)
+    plain = as_np(jaxpath.evaluate(TERRAIN, pts, counts, BASE))
+    assert (got["f2"] >= plain["f2"]).all() and (got["f2"] > plain["f2"]).any()
+
+
+def test_margin_must_leave_a_band():
+    with pytest.raises(ValueError, match="margin=3.0"):
+        CostSettings(d_min=3.0, d_max=8.0, margin=3.0)

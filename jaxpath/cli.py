@@ -1,0 +1,980 @@
+"""The ``jaxpath`` command line: ``plan``, ``reproduce`` and ``bench``.
+
+``jaxpath plan`` plans a path on a generated terrain (the paper's hill terrain 2 by default)
+or on a heightmap file, runs several seeds as one batch, keeps the best dense-feasible path
+and writes the result, CSV tables and plots. Every :class:`~jaxpath.CostSettings` and
+:class:`~jaxpath.GASettings` field is a flag (generated from the dataclasses, so new
+settings appear automatically), and a TOML file can hold any of them::
+
+    jaxpath plan                                   # default terrain and settings
+    jaxpath plan --terrain midpoint --seeds 8 --generations 500
+    jaxpath plan --terrain dem.npz --source 10 10 --destination 300 200 --d-max 60
+    jaxpath plan --config plan.toml --population 100   # flags override the file
+    jaxpath plan --dry-run                         # print the effective settings as TOML
+
+A config file has up to three tables, ``[plan]`` (the non-settings options below, with
+underscores: ``terrain_seed``, ``seeds``, ...), ``[cost]`` and ``[ga]`` (field names of the
+two dataclasses); ``"none"`` stands for ``None``. ``plan.toml`` in the output folder is such a
+file, with the values that were used.
+
+Errors in the arguments, the config file or the terrain file print one line,
+``jaxpath: error: ...``, on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import math
+import os
+import re
+import sys
+import types
+import typing
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["DEFAULT_SETUP", "ArgumentParser", "PlanSetup", "best_run", "default_setup", "main"]
+
+PROG = "jaxpath"
+
+#: Fallback for the paper's terrains when ``jaxpath.experiments.PAPER_SETUPS`` is not
+#: available: the generator's arguments, the endpoints (grid indices, ``altitude`` above the
+#: ground) and the initial control points (the paper: 5 for terrain 1, 7 or 8 for terrain 2).
+DEFAULT_SETUP: dict[str, Any] = {
+    "hill": {
+        "terrain": {"iterations": 100, "min_radius": 10.0, "max_radius": 40.0, "seed": 3,
+                    "height_range": 120.0},
+        "size": 128, "source": (2, 2), "destination": (125, 125), "altitude": 15.0,
+        "ga": {"n_init": 7},
+    },
+    "midpoint": {
+        "terrain": {"roughness": 1.0, "seed": 3, "height_range": 120.0},
+        "size": 128, "source": (2, 2), "destination": (125, 125), "altitude": 15.0,
+        "ga": {"n_init": 5},
+    },
+}
+
+
+class CLIError(Exception):
+    """A user error: printed as one ``jaxpath: error: ...`` line, exit status 2."""
+
+
+def _one_line(message: str) -> str:
+    return " ".join(str(message).split())
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one ``jaxpath: error: ...`` line (status 2)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{PROG}: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wraps the description and epilog paragraph by paragraph (blank lines kept)."""
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=30, width=min(100, _terminal_width()))
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "\n\n".join(super(_HelpFormatter, self)._fill_text(par, width, indent)
+                           for par in text.split("\n\n"))
+
+    def _format_args(self, action: argparse.Action, default_metavar: str) -> str:
+        if action.nargs == "+" and isinstance(action.metavar, str) and " " in action.metavar:
+            return action.metavar  # e.g. "X Y [Z]": the count is checked after parsing
+        return super()._format_args(action, default_metavar)
+
+
+def _terminal_width() -> int:
+    try:
+        return os.get_terminal_size().columns
+    except OSError:
+        return 100
+
+
+# ------------------------------------------------------------------ settings <-> flags
+
+
+@dataclasses.dataclass(frozen=True)
+class _Field:
+    """One settings field exposed as a flag and a TOML key."""
+
+    section: str  # "cost" or "ga"
+    name: str
+    flags: tuple[str, ...]
+    parse: Callable[[Any], Any]  # a TOML value or a flag's parsed value -> the field's value
+    kwargs: dict[str, Any]  # add_argument keyword arguments (type, nargs, choices, ...)
+    default: Any
+    doc: str
+
+    @property
+    def dest(self) -> str:
+        return f"{self.section}__{self.name}"
+
+
+#: Extra (preferred) flag spellings for some fields.
+_ALIASES = {"min_angle_deg": ("--min-angle",)}
+_NONE = ("none", "None", "null")
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """``{field: text}`` from the ``Attributes:`` section of a Google-style docstring."""
+    doc = cls.__doc__ or ""
+    out: dict[str, str] = {}
+    lines = doc.splitlines()
+    try:
+        start = next(i for i, ln in enumerate(lines) if ln.strip() == "Attributes:")
+    except StopIteration:
+        return out
+    indent = None
+    names: list[str] = []
+    for ln in lines[start + 1 :]:
+        if not ln.strip():
+            if names:
+                continue
+            break
+        ind = len(ln) - len(ln.lstrip())
+        if indent is None:
+            indent = ind
+        if ind < indent:
+            break
+        m = re.match(r"^([\w, ]+?):\s+(.*)$", ln.strip()) if ind == indent else None
+        if m and all(n.strip().isidentifier() for n in m.group(1).split(",")):
+            names = [n.strip() for n in m.group(1).split(",")]
+            for n in names:
+                out[n] = m.group(2)
+        elif names:
+            for n in names:
+                out[n] += " " + ln.strip()
+    return {k: _clean_doc(v) for k, v in out.items()}
+
+
+def _clean_doc(text: str) -> str:
+    text = re.sub(r":\w+:`~?([^`]+)`", r"\1", text)  # :data:`X` -> X
+    text = text.replace("``", "")
+    return text.replace("%", "%%")
+
+
+def _number(kind: type) -> Callable[[Any], Any]:
+    def parse(v: Any) -> Any:
+        if isinstance(v, bool):
+            raise ValueError(f"expected a number, got {v!r}")
+        if kind is int:
+            if isinstance(v, float) and v.is_integer():
+                return int(v)
+            if isinstance(v, str):
+                return int(v.strip())
+            if not isinstance(v, int):
+                raise ValueError(f"expected an integer, got {v!r}")
+            return v
+        if isinstance(v, str):
+            return float(v)
+        if not isinstance(v, (int, float)):
+            raise ValueError(f"expected a number, got {v!r}")
+        return float(v)
+
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
+
+
+def _boolean(v: Any) -> bool:
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.lower() in ("true", "yes", "1", "false", "no", "0"):
+        return v.lower() in ("true", "yes", "1")
+    raise ValueError(f"expected true or false, got {v!r}")
+
+
+_boolean.__name__ = "boolean"
+
+
+def _optional(inner: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    def parse(v: Any) -> Any:
+        if v is None or (isinstance(v, str) and v in _NONE):
+            return None
+        return inner(v)
+
+    parse.__name__ = getattr(inner, "__name__", "value")
+    return parse
+
+
+def _choice(choices: Sequence[Any]) -> Callable[[Any], Any]:
+    def parse(v: Any) -> Any:
+        if v not in choices:
+            raise ValueError(f"invalid choice {v!r} (choose from {', '.join(map(str, choices))})")
+        return v
+
+    return parse
+
+
+def _field_spec(section: str, f: dataclasses.Field, hint: Any, doc: str) -> _Field:
+    """How one dataclass field is parsed (flag and TOML) and shown in ``--help``."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    optional = False
+    if origin in (typing.Union, types.UnionType) and type(None) in args:
+        rest = [a for a in args if a is not type(None)]
+        optional = True
+        hint = rest[0] if len(rest) == 1 else str
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+    kwargs: dict[str, Any] = {}
+    if origin is typing.Literal:
+        choices = list(args)
+        parse = _choice(choices)
+        if optional:
+            kwargs["metavar"] = "{" + ",".join(map(str, [*choices, "none"])) + "}"
+        else:  # argparse checks the choice (and lists them in its message)
+            kwargs["choices"] = choices
+            kwargs["type"] = type(choices[0]) if choices else str
+    elif hint is bool:
+        parse = _boolean
+        kwargs["type"] = _boolean
+        kwargs["metavar"] = "{true,false}"
+    elif hint in (int, float):
+        parse = _number(hint)
+        kwargs["metavar"] = hint.__name__.upper()
+    elif origin is tuple:
+        item = args[0] if args else float
+        n = len(args) if args and args[-1] is not Ellipsis else None
+        one = _number(item) if item in (int, float) else (lambda v: v)
+
+        def parse(v: Any, one=one, n=n) -> tuple:
+            if isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
+                raise ValueError(f"expected a list of {n or 'some'} values, got {v!r}")
+            if n is not None and len(v) != n:
+                raise ValueError(f"expected {n} values, got {len(v)}")
+            return tuple(one(x) for x in v)
+
+        kwargs["nargs"] = n if n is not None else "+"
+        kwargs["type"] = one
+        kwargs["metavar"] = getattr(item, "__name__", "V").upper()
+    else:
+        parse = str
+        kwargs["metavar"] = "VALUE"
+    if optional:
+        parse = _optional(parse)
+    if "type" not in kwargs:
+        kwargs["type"] = parse
+    elif optional:
+        kwargs["type"] = _optional(kwargs["type"])
+    flags = (*_ALIASES.get(f.name, ()), "--" + f.name.replace("_", "-"))
+    default = f.default if f.default is not dataclasses.MISSING else None
+    return _Field(section, f.name, flags, parse, kwargs, default, doc)
+
+
+def settings_fields() -> list[_Field]:
+    """One :class:`_Field` per CostSettings and GASettings field, in declaration order."""
+    from jaxpath.cost import CostSettings
+    from jaxpath.ga import GASettings
+
+    out: list[_Field] = []
+    for section, cls in (("cost", CostSettings), ("ga", GASettings)):
+        hints = typing.get_type_hints(cls)
+        docs = _attribute_docs(cls)
+        for f in dataclasses.fields(cls):
+            if not f.init:
+                continue
+            out.append(_field_spec(section, f, hints.get(f.name, str), docs.get(f.name, "")))
+    return out
+
+
+# ---------------------------------------------------------------------------- plan options
+
+
+@dataclasses.dataclass(frozen=True)
+class _Option:
+    """A non-settings ``plan`` option: a flag and a ``[plan]`` TOML key."""
+
+    name: str
+    flags: tuple[str, ...]
+    parse: Callable[[Any], Any]
+    help: str
+    kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+def _point(v: Any) -> tuple[float, ...]:
+    if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) not in (2, 3):
+        raise ValueError(f"expected 2 or 3 numbers (x y [z]), got {v!r}")
+    return tuple(_number(float)(x) for x in v)
+
+
+def _positive_int(v: Any) -> int:
+    n = _number(int)(v)
+    if n < 1:
+        raise ValueError(f"must be >= 1, got {n}")
+    return n
+
+
+def _nonneg_int(v: Any) -> int:
+    n = _number(int)(v)
+    if n < 0:
+        raise ValueError(f"must be >= 0, got {n}")
+    return n
+
+
+_positive_int.__name__ = "int"
+_nonneg_int.__name__ = "int"
+
+
+def _plan_options() -> list[_Option]:
+    return [
+        _Option("terrain", ("--terrain",), str,
+                "'hill' (default: the paper's terrain 2), 'midpoint' (terrain 1) or a "
+                "heightmap file (.npy, .npz, .png/.jpg/.bmp, .tif/.tiff) loaded with "
+                "jaxpath.terrain.load", {"metavar": "hill|midpoint|PATH"}),
+        _Option("terrain_seed", ("--terrain-seed",), _nonneg_int,
+                "seed of a generated terrain (default: the setup's, 3)", {"metavar": "INT"}),
+        _Option("size", ("--size",), _positive_int,
+                "grid points per side of a generated terrain (default 128; midpoint needs "
+                "2^N or 2^N + 1). Hill radii scale with size / 128, so the landscape keeps "
+                "its shape", {"metavar": "INT"}),
+        _Option("height_range", ("--height-range",), _number(float),
+                "highest point of a generated terrain (default 120)", {"metavar": "FLOAT"}),
+        _Option("spacing", ("--spacing",), _number(float),
+                "grid spacing of the terrain, world units per cell (default 1 for generated "
+                "terrains; a file's own spacing for files)", {"metavar": "FLOAT"}),
+        _Option("height_scale", ("--height-scale",), _number(float),
+                "multiply a terrain file's heights by this (default 1)", {"metavar": "FLOAT"}),
+        _Option("source", ("--source",), _point,
+                "source point in world units; Z defaults to --altitude above the ground "
+                "(default: 2 cells in from the south-west corner)",
+                {"nargs": "+", "type": float, "metavar": "X Y [Z]"}),
+        _Option("destination", ("--destination",), _point,
+                "destination point, as --source (default: 2 cells in from the north-east "
+                "corner)", {"nargs": "+", "type": float, "metavar": "X Y [Z]"}),
+        _Option("altitude", ("--altitude",), _number(float),
+                "height above the ground of an endpoint given without Z (default 15)",
+                {"metavar": "FLOAT"}),
+        _Option("seeds", ("--seeds",), _positive_int,
+                "independent runs, batched as one program; the best dense-feasible path is "
+                "kept (default 4)", {"metavar": "N"}),
+        _Option("first_seed", ("--first-seed",), _nonneg_int,
+                "seeds are first_seed .. first_seed + N - 1 (default 0)", {"metavar": "INT"}),
+        _Option("chunk", ("--chunk",), _positive_int,
+                "generations per compiled chunk; progress is printed after each (default: "
+                "about a tenth of the generations; all of them with --no-progress)",
+                {"metavar": "INT"}),
+        _Option("out", ("--out",), str, "output folder (default out/plan)", {"metavar": "DIR"}),
+        _Option("progress", ("--progress",), _boolean,
+                "print progress per chunk on stderr (default on; --no-progress turns it off)",
+                {"action": argparse.BooleanOptionalAction}),
+    ]
+
+
+_PLAN_DEFAULTS: dict[str, Any] = {
+    "terrain": "hill", "terrain_seed": None, "size": None, "height_range": None,
+    "spacing": None, "height_scale": 1.0, "source": None, "destination": None,
+    "altitude": None, "seeds": 4, "first_seed": 0, "chunk": None, "out": "out/plan",
+    "progress": True,
+}
+
+
+# ------------------------------------------------------------------------------- the setup
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanSetup:
+    """A terrain with default endpoints and setting overrides.
+
+    Attributes:
+      terrain: the :class:`~jaxpath.Terrain`.
+      source, destination: ``(3,)`` world points.
+      cost, ga: CostSettings / GASettings overrides of the setup (e.g. ``n_init``).
+      description: one line naming the terrain.
+      altitude: height above the ground of the default endpoints.
+      title: a short name for figure titles.
+    """
+
+    terrain: Any
+    source: tuple[float, float, float]
+    destination: tuple[float, float, float]
+    cost: dict[str, Any]
+    ga: dict[str, Any]
+    description: str
+    altitude: float = 15.0
+    title: str = ""
+
+
+def _experiments_setup(kind: str) -> dict[str, Any] | None:
+    """The paper's setup of terrain 2 (``"hill"``) or terrain 1 (``"midpoint"``) from
+    ``jaxpath.experiments.PAPER_SETUPS``, in the shape of :data:`DEFAULT_SETUP`; ``None``
+    when that module, or a setup of that generator, is not there (or not understood)."""
+    try:
+        from jaxpath import experiments
+
+        setup = next(s for s in experiments.PAPER_SETUPS if s.generator == kind)
+        kw = dict(setup.generator_kwargs)
+        size = int(kw.pop("size", 128))
+        step = float(kw.get("spacing", 1.0))
+        cost = {name: getattr(setup, name) for name in
+                ("d_min", "d_max", "min_angle_deg", "samples", "min_points", "max_points")}
+        return {
+            "terrain": {**kw, "seed": int(setup.seed)},
+            "size": size,
+            "source": tuple(float(v) / step for v in setup.source_xy),
+            "destination": tuple(float(v) / step for v in setup.destination_xy),
+            "altitude": float(setup.endpoint_altitude),
+            "cost": cost,
+            "ga": {"n_init": int(setup.n_init), **dict(setup.ga_overrides)},
+            "name": f"{setup.name}, jaxpath.experiments",
+        }
+    except Exception:  # optional module, or a layout this code does not know: fall back
+        return None
+
+
+def _grid_point(terrain, ij: Sequence[float]) -> tuple[float, float]:
+    ox, oy = (float(v) for v in terrain.origin)
+    dx, dy = (float(v) for v in terrain.spacing)
+    return ox + float(ij[0]) * dx, oy + float(ij[1]) * dy
+
+
+def default_setup(
+    terrain: str = "hill",
+    *,
+    size: int | None = None,
+    seed: int | None = None,
+    height_range: float | None = None,
+    spacing: float | None = None,
+    height_scale: float = 1.0,
+    altitude: float | None = None,
+) -> PlanSetup:
+    """The default planning problem: a generated terrain (``"hill"``, the paper's terrain 2;
+    ``"midpoint"``, terrain 1) or a terrain file, with default endpoints.
+
+    The generated terrains take ``jaxpath.experiments.PAPER_SETUPS`` when that module exists
+    and :data:`DEFAULT_SETUP` otherwise. Endpoints lie 2 cells in from the south-west and
+    north-east corners, ``altitude`` above the ground (default: the setup's, 15; the
+    setup's endpoints for the paper's size).
+    """
+    from jaxpath import terrain as tmod
+
+    if terrain in ("hill", "midpoint"):
+        setup = _experiments_setup(terrain) or DEFAULT_SETUP[terrain]
+        base_size = int(setup["size"])
+        n = base_size if size is None else int(size)
+        kw = dict(setup["terrain"])
+        if seed is not None:
+            kw["seed"] = seed
+        if height_range is not None:
+            kw["height_range"] = height_range
+        if spacing is not None:
+            kw["spacing"] = spacing
+        if terrain == "hill":
+            if n != base_size:
+                for r in ("min_radius", "max_radius"):
+                    if r in kw:
+                        kw[r] = float(kw[r]) * n / base_size
+            t = tmod.hill(size=n, **kw)
+        else:
+            t = tmod.midpoint(size=n, **kw)
+        desc = f"{terrain} {n}x{n} (" + ", ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items()) + ")"
+        title = f"{terrain} {n}x{n}, terrain seed {kw.get('seed')}"
+        if "name" in setup:
+            desc += f" [{setup['name']}]"
+        if n == base_size:
+            src_ij, dst_ij = setup["source"], setup["destination"]
+        else:
+            src_ij, dst_ij = (2, 2), (n - 3, n - 3)
+        alt = float(setup.get("altitude", 15.0)) if altitude is None else float(altitude)
+        ga = dict(setup.get("ga", {}))
+        cost = dict(setup.get("cost", {}))
+    else:
+        if size is not None or seed is not None or height_range is not None:
+            raise CLIError("--size, --terrain-seed and --height-range apply to generated "
+                           f"terrains (hill, midpoint), not to the file {terrain}")
+        t = tmod.load(terrain, spacing=spacing, height_scale=height_scale)
+        ny, nx = t.shape
+        if nx < 6 or ny < 6:
+            src_ij, dst_ij = (0, 0), (nx - 1, ny - 1)
+        else:
+            src_ij, dst_ij = (2, 2), (nx - 3, ny - 3)
+        desc = f"{terrain} ({ny}x{nx} grid)"
+        title = Path(terrain).name
+        alt = 15.0 if altitude is None else float(altitude)
+        ga, cost = {}, {}
+    src = _grid_point(t, src_ij)
+    dst = _grid_point(t, dst_ij)
+    return PlanSetup(
+        terrain=t,
+        source=(*src, float(t.height(*src)) + alt),
+        destination=(*dst, float(t.height(*dst)) + alt),
+        cost=cost, ga=ga, description=desc, altitude=alt, title=title,
+    )
+
+
+def _endpoint(name: str, given: Sequence[float] | None, default: tuple[float, float, float],
+              terrain, altitude: float) -> tuple[float, float, float]:
+    if given is None:
+        return default
+    if len(given) not in (2, 3) or not all(math.isfinite(v) for v in given):
+        raise CLIError(f"--{name} needs 2 or 3 finite numbers (X Y [Z]), got {list(given)}")
+    x, y = float(given[0]), float(given[1])
+    if not terrain.contains(x, y):
+        x0, x1, y0, y1 = terrain.extent
+        raise CLIError(f"{name}=({x:g}, {y:g}) lies outside the terrain (x in [{x0:g}, "
+                       f"{x1:g}], y in [{y0:g}, {y1:g}])")
+    ground = float(terrain.height(x, y))
+    z = float(given[2]) if len(given) == 3 else ground + altitude
+    if z <= ground:
+        raise CLIError(f"{name}=({x:g}, {y:g}, {z:g}) is not above the ground (height "
+                       f"{ground:.3f} there)")
+    return (x, y, z)
+
+
+# ------------------------------------------------------------------------------- TOML
+
+
+def read_config(path: str | Path, fields: list[_Field]) -> dict[str, dict[str, Any]]:
+    """``{"plan": {...}, "cost": {...}, "ga": {...}}`` from a TOML file, values parsed."""
+    import tomllib
+
+    p = Path(path)
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CLIError(f"config file not found: {p}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise CLIError(f"{p}: invalid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise CLIError(f"{p}: cannot read the config file: {e}") from None
+    by_section: dict[str, dict[str, Callable]] = {
+        "plan": {o.name: o.parse for o in _plan_options()},
+        "cost": {f.name: f.parse for f in fields if f.section == "cost"},
+        "ga": {f.name: f.parse for f in fields if f.section == "ga"},
+    }
+    out: dict[str, dict[str, Any]] = {"plan": {}, "cost": {}, "ga": {}}
+    for section, table in raw.items():
+        if section not in by_section:
+            raise CLIError(f"{p}: unknown table [{section}] (expected [plan], [cost], [ga])"
+                           if isinstance(table, dict) else
+                           f"{p}: key {section!r} outside a table (expected [plan], [cost], "
+                           "[ga])")
+        if not isinstance(table, dict):
+            raise CLIError(f"{p}: {section} must be a table ([{section}])")
+        for key, value in table.items():
+            parse = by_section[section].get(key)
+            if parse is None:
+                known = ", ".join(by_section[section])
+                raise CLIError(f"{p}: unknown key {key!r} in [{section}] (known: {known})")
+            try:
+                out[section][key] = parse(value)
+            except (ValueError, TypeError) as e:
+                raise CLIError(f"{p}: [{section}] {key} = {value!r}: {e}") from None
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if v is None:
+        return '"none"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v) if not isinstance(v, float) or math.isfinite(v) else f'"{v}"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
+    return f'"{s}"'
+
+
+def to_toml(sections: dict[str, dict[str, Any]]) -> str:
+    """A TOML text of ``{table: {key: value}}`` (readable back by ``--config``)."""
+    buf = io.StringIO()
+    for name, table in sections.items():
+        buf.write(f"[{name}]\n")
+        for k, v in table.items():
+            buf.write(f"{k} = {_toml_value(v)}\n")
+        buf.write("\n")
+    return buf.getvalue()
+
+
+# ------------------------------------------------------------------------------- parsers
+
+
+def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> None:
+    g = p.add_argument_group("terrain and endpoints")
+    run = p.add_argument_group("runs and output")
+    for o in _plan_options():
+        group = g if o.name in ("terrain", "terrain_seed", "size", "height_range", "spacing",
+                                "height_scale", "source", "destination", "altitude") else run
+        kw = {"type": o.parse, **o.kwargs}
+        if kw.get("action") is not None:
+            kw.pop("type", None)
+        group.add_argument(*o.flags, dest=f"plan__{o.name}", help=o.help,
+                           default=argparse.SUPPRESS, **kw)
+    run.add_argument("--config", metavar="FILE.toml", default=None,
+                     help="TOML file with [plan], [cost] and [ga] tables; flags override it")
+    run.add_argument("--dry-run", action="store_true",
+                     help="check everything, print the effective settings as TOML and exit")
+    titles = {"cost": "cost settings (jaxpath.CostSettings)",
+              "ga": "GA settings (jaxpath.GASettings)"}
+    groups = {s: p.add_argument_group(t) for s, t in titles.items()}
+    overrides = _setup_overrides()
+    for f in fields:
+        default = _show(f.default)
+        extra = "; ".join(f"{_show(v)} on the {kind} terrain"
+                          for kind, v in overrides.get((f.section, f.name), {}).items()
+                          if v != f.default)
+        doc = f.doc.rstrip(".") if f.doc else f.name
+        groups[f.section].add_argument(
+            *f.flags, dest=f.dest, default=argparse.SUPPRESS,
+            help=f"{doc} [default: {default}{'; ' + extra if extra else ''}]", **f.kwargs)
+
+
+def _show(v: Any) -> str:
+    if v is None:
+        return "none"
+    if isinstance(v, tuple):
+        return " ".join(map(str, v))
+    return str(v)
+
+
+def _setup_overrides() -> dict[tuple[str, str], dict[str, Any]]:
+    """``{(section, field): {terrain kind: value}}`` of the generated terrains' setups."""
+    out: dict[tuple[str, str], dict[str, Any]] = {}
+    for kind in ("hill", "midpoint"):
+        setup = _experiments_setup(kind) or DEFAULT_SETUP[kind]
+        for section in ("cost", "ga"):
+            for name, v in setup.get(section, {}).items():
+                out.setdefault((section, name), {})[kind] = v
+    return out
+
+
+def build_parser() -> ArgumentParser:
+    """The ``jaxpath`` parser (subcommands ``plan``, ``reproduce``, ``bench``)."""
+    fields = settings_fields()
+    parser = ArgumentParser(
+        prog=PROG, formatter_class=_HelpFormatter,
+        description="JAX-vectorised GA planning of 3-D UAV paths over terrain.",
+        epilog="Run 'jaxpath COMMAND --help' for a command's options.",
+    )
+    from jaxpath import __version__
+
+    parser.add_argument("--version", action="version", version=f"jaxpath {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
+    sub.required = True
+    plan = sub.add_parser(
+        "plan", help="plan a path and write the result, CSVs and plots",
+        formatter_class=_HelpFormatter,
+        description=(
+            "Plan a 3-D path with the GA on a generated or loaded terrain. Runs --seeds seeds "
+            "as one batch and keeps the best dense-feasible path (lowest cost; with "
+            "population normalisation, whose costs do not compare across runs, the "
+            "shortest). Writes, into --out: result.json + result.npz (every run, "
+            "jaxpath.save_result), path.csv (control points), curve.csv (dense curve: u, x, "
+            "y, z, ground, clearance), path3d.png, profile.png, convergence.png and plan.toml "
+            "(the settings used, reusable with --config).\n\n"
+            "Defaults: the paper's terrain 2 (hill 128x128) and the library's settings, "
+            "with the setup's n_init; precedence: library < setup < --config < flags."),
+    )
+    _add_plan_arguments(plan, fields)
+    rep = sub.add_parser(
+        "reproduce", help="reproduce the paper's experiments (jaxpath.experiments)",
+        formatter_class=_HelpFormatter,
+        description="Run the paper's experiments (section 4: convergence, control points, "
+                    "strategy tables, sample paths) with jaxpath.experiments.reproduce and "
+                    "write its figures and tables.",
+    )
+    rep.add_argument("--out", default="out/reproduce", metavar="DIR",
+                     help="output folder (default out/reproduce)")
+    rep.add_argument("--quick", action="store_true",
+                     help="small sizes: a smoke test in minutes, not the paper's numbers")
+    rep.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                     help="print progress (default on)")
+    sub.add_parser("bench", add_help=False,
+                   help="benchmark the cost and the GA (jaxpath.bench; see 'jaxpath bench "
+                        "--help')")
+    return parser
+
+
+# ------------------------------------------------------------------------------- plan
+
+
+def _choose_chunk(generations: int, chunk: int | None, progress: bool) -> int | None:
+    """Generations per compiled chunk: every distinct chunk length compiles once, so prefer a
+    divisor of ``generations`` near a tenth of it (or all of them at once)."""
+    if chunk is not None:
+        return chunk
+    if not progress:
+        return None
+    target = max(1, math.ceil(generations / 10))
+    for d in range(target, 0, -1):
+        if generations % d == 0:
+            return d if d >= generations / 50 else generations
+    return generations
+
+
+def best_run(result) -> int:
+    """Index of the best run: dense-feasible first, then feasible at S samples, then the
+    lowest cost (bounds normalisation) or the shortest path (population normalisation,
+    whose costs are relative to each run's population)."""
+    import numpy as np
+
+    terms = np.asarray(result.best_terms)
+    violation = terms[:, :3].sum(axis=1)
+    if result.cost_settings.normalisation == "population":
+        score = np.where(result.feasible, terms[:, 3], np.inf)
+        score = np.where(np.isfinite(score), score, violation)
+    else:
+        score = terms[:, 4]
+    order = np.lexsort((score, ~np.asarray(result.feasible), ~np.asarray(result.dense_feasible)))
+    return int(order[0])
+
+
+def _write_csv(path: Path, header: Sequence[str], rows) -> Path:
+    from jaxpath.io import write_atomic
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
+    data = buf.getvalue().encode()
+    return write_atomic(path, lambda f: f.write(data))
+
+
+def _curve_table(terrain, points, count, cs, samples: int):
+    """``(samples, 6)``: u, x, y, z, ground, clearance of the dense curve."""
+    import numpy as np
+
+    from jaxpath.cost import sample_curve
+
+    pts = np.asarray(points, np.float32)[None]
+    c = np.asarray(sample_curve(pts, np.asarray([count], np.int32),
+                                cs.replace(samples=samples)))[0]
+    ground = np.asarray(terrain.height(c[:, 0], c[:, 1]), np.float64)
+    u = np.linspace(0.0, 1.0, samples)
+    c = c.astype(np.float64)
+    return np.column_stack([u, c, ground, c[:, 2] - ground])
+
+
+def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
+                 ) -> tuple[list[Path], str | None]:
+    """The three figures; returns the paths written and a warning if plotting is missing."""
+    try:
+        from jaxpath import plotting
+    except ImportError as e:
+        return [], f"plots not written: jaxpath.plotting is not available ({e})"
+
+    seed = int(result.seeds[best])
+    cs = result.cost_settings
+    fig = plotting.plot_path_3d(terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"])
+    written = [plotting.save_figure(fig, out / "path3d.png")]
+    fig = plotting.plot_plan_profile(terrain, ctrl, cs, title=f"{title}: best path, seed {seed}")
+    written.append(plotting.save_figure(fig, out / "profile.png"))
+    runs = int(result.seeds.size)
+    fig = plotting.plot_convergence(
+        result.history, run=best, label=f"seed {seed}",
+        title=f"cost per generation ({cs.normalisation} normalisation)")
+    if runs > 1:
+        plotting.plot_convergence(result.history, ax=fig.axes[0], run=None,
+                                  label="all runs", series=("best",))
+    written.append(plotting.save_figure(fig, out / "convergence.png"))
+    return written, None
+
+
+def _yes(b) -> str:
+    return "yes" if bool(b) else "no"
+
+
+def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
+    import numpy as np
+
+    from jaxpath.cost import CostSettings
+    from jaxpath.ga import GASettings
+
+    given = vars(ns)
+    config = read_config(ns.config, fields) if ns.config else {"plan": {}, "cost": {},
+                                                                "ga": {}}
+    plan = dict(_PLAN_DEFAULTS)
+    plan.update(config["plan"])
+    plan.update({k[len("plan__"):]: v for k, v in given.items() if k.startswith("plan__")})
+    for key in ("source", "destination"):
+        if plan[key] is not None:
+            try:
+                plan[key] = _point(plan[key])
+            except ValueError as e:
+                raise CLIError(f"--{key}: {e}") from None
+
+    setup = default_setup(
+        plan["terrain"], size=plan["size"], seed=plan["terrain_seed"],
+        height_range=plan["height_range"], spacing=plan["spacing"],
+        height_scale=plan["height_scale"], altitude=plan["altitude"],
+    )
+    terrain = setup.terrain
+    altitude = setup.altitude
+    source = _endpoint("source", plan["source"], setup.source, terrain, altitude)
+    destination = _endpoint("destination", plan["destination"], setup.destination, terrain,
+                            altitude)
+
+    values: dict[str, dict[str, Any]] = {"cost": dict(setup.cost), "ga": dict(setup.ga)}
+    for section in ("cost", "ga"):
+        values[section].update(config[section])
+    for f in fields:
+        if f.dest in given:
+            values[f.section][f.name] = f.parse(given[f.dest])
+    cs = CostSettings(**values["cost"])
+    gs = GASettings(**values["ga"])
+    gs.check(cs)
+    seeds = np.arange(plan["first_seed"], plan["first_seed"] + plan["seeds"])
+    chunk = _choose_chunk(gs.generations, plan["chunk"], plan["progress"])
+    out = Path(plan["out"])
+
+    effective = {
+        "plan": {
+            "terrain": plan["terrain"],
+            **({k: plan[k] for k in ("terrain_seed", "size", "height_range") if plan[k]
+                is not None}),
+            **({k: plan[k] for k in ("spacing", "height_scale") if plan[k] is not None}),
+            "source": list(source), "destination": list(destination),
+            "altitude": altitude, "seeds": plan["seeds"], "first_seed": plan["first_seed"],
+            "out": str(out), "progress": plan["progress"],
+            **({"chunk": plan["chunk"]} if plan["chunk"] is not None else {}),
+        },
+        "cost": dataclasses.asdict(cs),
+        "ga": dataclasses.asdict(gs),
+    }
+    if ns.dry_run:
+        print(f"# terrain: {setup.description}")
+        print(to_toml(effective), end="")
+        return 0
+
+    import jaxpath
+
+    if plan["progress"]:
+        print(f"planning on {setup.description}: {seeds.size} run(s) x {gs.generations} "
+              f"generations, population {gs.population}, strategy {gs.strategy} "
+              "(the first chunk includes compilation)", file=sys.stderr, flush=True)
+    result = jaxpath.run(terrain, source, destination, cs, gs, seeds=seeds,
+                         chunk=chunk, progress=plan["progress"])
+    best = best_run(result)
+    ctrl = result.path(best)
+
+    npz, js = jaxpath.save_result(result, out / "result")
+    path_tab = np.column_stack([ctrl.astype(np.float64),
+                                np.asarray(terrain.height(ctrl[:, 0], ctrl[:, 1]), np.float64)])
+    path_tab = np.column_stack([path_tab, path_tab[:, 2] - path_tab[:, 3]])
+    written = [js, npz]
+    written.append(_write_csv(out / "path.csv", ["index", "x", "y", "z", "ground", "clearance"],
+                              ([i, *map(float, row)] for i, row in enumerate(path_tab))))
+    curve = _curve_table(terrain, result.best_points[best], int(result.best_counts[best]), cs,
+                         result.dense_samples)
+    written.append(_write_csv(out / "curve.csv", ["u", "x", "y", "z", "ground", "clearance"],
+                              (map(float, row) for row in curve)))
+    written.append(_write_text(out / "plan.toml",
+                               f"# jaxpath plan: {setup.description}\n# best run: index "
+                               f"{best}, seed {int(result.seeds[best])}\n"
+                               + to_toml(effective)))
+    plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title)
+    written += plots
+
+    t = result.best_terms[best]
+    d = result.dense[best]
+    n_dense = int(np.sum(result.dense_feasible))
+    n_feas = int(np.sum(result.feasible))
+    lines = [
+        f"terrain: {setup.description}",
+        f"source {_fmt(source)} -> destination {_fmt(destination)}",
+        f"best of {seeds.size} run(s): seed {int(result.seeds[best])} "
+        f"(strategy {jaxpath.STRATEGIES[int(result.strategies[best])]})",
+        f"  feasible: {_yes(result.feasible[best])} at S={cs.samples} samples, "
+        f"{_yes(result.dense_feasible[best])} on the dense check ({result.dense_samples} "
+        "samples)",
+        f"  length {t[3]:.2f} (dense {d[3]:.2f}), {len(ctrl)} control points, cost {t[4]:.5f} "
+        f"(f1 {t[0]:g}, f2 {t[1]:.4g}, f3 {t[2]:.4g}; dense f1 {d[0]:g}, f2 {d[1]:.4g}, "
+        f"f3 {d[2]:.4g})",
+        f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense",
+        f"  wall time {result.wall_s:.1f} s (compilation included)",
+    ]
+    if n_dense == 0:
+        lines.append("  no run found a dense-feasible path: try more --generations or "
+                     "--seeds, a larger --population, or --margin")
+    lines.append(f"wrote {len(written)} files to {out}/:")
+    lines += [f"  {p.name}" for p in written]
+    print("\n".join(lines))
+    if warning:
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _fmt(p) -> str:
+    return "(" + ", ".join(f"{v:.2f}" for v in p) + ")"
+
+
+def _write_text(path: Path, text: str) -> Path:
+    from jaxpath.io import write_atomic
+
+    data = text.encode()
+    return write_atomic(path, lambda f: f.write(data))
+
+
+def _reproduce(ns: argparse.Namespace) -> int:
+    try:
+        from jaxpath import experiments
+    except ImportError as e:
+        raise CLIError(f"jaxpath.experiments is not available ({e})") from None
+    out = experiments.reproduce(Path(ns.out), quick=ns.quick, progress=ns.progress)
+    if out is not None:
+        print(f"wrote {out}" if isinstance(out, (str, os.PathLike)) else
+              f"reproduced into {ns.out}")
+    else:
+        print(f"reproduced into {ns.out}")
+    return 0
+
+
+def _error(message: str) -> int:
+    print(f"{PROG}: error: {_one_line(message)}", file=sys.stderr)
+    return 2
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Library warnings as one ``jaxpath: warning: ...`` line (no source line)."""
+    print(f"{PROG}: warning: {_one_line(str(message))}", file=file or sys.stderr, flush=True)
+
+
+def _os_message(e: OSError) -> str:
+    if e.strerror and e.filename:
+        return f"{e.strerror}: {e.filename}"
+    return str(e)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``jaxpath`` console script. Returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "bench":
+        from jaxpath import bench
+
+        return bench.main(argv[1:], prog=f"{PROG} bench")
+    try:
+        parser = build_parser()
+        ns = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version, argument errors (already printed)
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            if ns.command == "plan":
+                return _plan(ns, settings_fields())
+            if ns.command == "reproduce":
+                return _reproduce(ns)
+    except CLIError as e:
+        return _error(str(e))
+    except FileNotFoundError as e:
+        return _error(_os_message(e))
+    except ValueError as e:
+        return _error(str(e))
+    except OSError as e:
+        return _error(_os_message(e))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    return _error(f"unknown command {ns.command!r}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,562 @@
+"""Figures of terrains, paths and GA runs (matplotlib, headless-safe).
+
+Every function draws on an ``ax`` (or ``fig``) you pass, or on a new
+:class:`matplotlib.figure.Figure` that is *not* registered with ``pyplot`` (so nothing here
+needs a display, a GUI backend or ``plt.show``), and returns the Figure.
+:func:`save_figure` writes a PNG atomically and closes the figure.
+
+- :func:`plot_path_3d`: shaded terrain surface with one or more B-spline paths (paper
+  figs. 9-10).
+- :func:`plot_plan_profile`: plan view and altitude profile with the ``d_min .. d_max`` band.
+- :func:`plot_convergence`: best and mean cost per generation (figs. 3-4).
+- :func:`plot_best_length`: the best path's raw length per generation.
+- :func:`plot_penalties`: the best path's raw f1, f2, f3 per generation (fig. 5).
+- :func:`plot_feasibility`: individuals satisfying each hard constraint (fig. 6).
+
+Histories are :class:`jaxpath.ga.Records` with ``(B, G, ...)`` leaves (``Result.history``)
+or ``(G, ...)`` leaves (a single run).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import LightSource, Normalize
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from jaxpath import spline
+from jaxpath.cost import CostSettings
+from jaxpath.ga import GASettings, Records
+from jaxpath.io import write_atomic
+from jaxpath.terrain import Terrain
+
+__all__ = [
+    "plot_best_length",
+    "plot_convergence",
+    "plot_feasibility",
+    "plot_path_3d",
+    "plot_penalties",
+    "plot_plan_profile",
+    "save_figure",
+]
+
+TERRAIN_CMAP = "terrain"
+MAX_SURFACE_SIDE = 128
+PATH_SAMPLES = 400
+_PATH_COLOURS = ("#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#17becf", "#e377c2", "#8c564b")
+_SOURCE_STYLE = dict(marker="^", color="#2ca02c", markeredgecolor="k", markersize=9, ls="none")
+_DEST_STYLE = dict(marker="*", color="#ffd700", markeredgecolor="k", markersize=13, ls="none")
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def _new_figure(figsize: tuple[float, float]) -> Figure:
+    """A Figure detached from pyplot (no GUI backend, no global registry)."""
+    return Figure(figsize=figsize, layout="constrained")
+
+
+def _axes(ax: Axes | None, figsize=(6.4, 4.2), **subplot_kw) -> tuple[Figure, Axes]:
+    if ax is not None:
+        return ax.get_figure(), ax
+    fig = _new_figure(figsize)
+    return fig, fig.add_subplot(**subplot_kw)
+
+
+def _grid(terrain: Terrain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(x (nx,), y (ny,), heights (ny, nx))`` on the host, float64."""
+    h = np.asarray(terrain.heights, np.float64)
+    if h.ndim != 2:
+        raise ValueError(f"plot one terrain at a time; got heights of shape {h.shape}")
+    ox, oy = (float(v) for v in np.asarray(terrain.origin))
+    dx, dy = (float(v) for v in np.asarray(terrain.spacing))
+    ny, nx = h.shape
+    return ox + dx * np.arange(nx), oy + dy * np.arange(ny), h
+
+
+def _as_path(path, name: str = "path") -> np.ndarray:
+    p = np.asarray(path, np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"{name} must be control points of shape (n, 3), got {p.shape}")
+    if p.shape[0] < spline.DEGREE + 1:
+        raise ValueError(f"{name} needs at least 4 control points, got {p.shape[0]}")
+    if not np.isfinite(p).all():
+        raise ValueError(f"{name} has non-finite control points")
+    return p
+
+
+def _count_label(ctrl: np.ndarray) -> str:
+    """``"n control points"``, with the number of distinct ones when some coincide (the GA's
+    variable-length crossover can repeat a control point)."""
+    n = ctrl.shape[0]
+    distinct = np.unique(ctrl, axis=0).shape[0]
+    return f"{n} control points" + (f", {distinct} distinct" if distinct < n else "")
+
+
+def _dense_curve(ctrl: np.ndarray, samples: int = PATH_SAMPLES) -> np.ndarray:
+    """The clamped cubic B-spline of ``ctrl`` at ``samples`` evenly spaced parameters."""
+    return spline.basis_matrix(ctrl.shape[0], samples) @ ctrl
+
+
+def _bilinear(x: np.ndarray, y: np.ndarray, gx, gy, h) -> np.ndarray:
+    """Bilinear terrain height at world ``(x, y)`` (numpy; clamped like ``height_at``)."""
+    ny, nx = h.shape
+    fx = np.clip((x - gx[0]) / (gx[1] - gx[0]), 0.0, nx - 1.0)
+    fy = np.clip((y - gy[0]) / (gy[1] - gy[0]), 0.0, ny - 1.0)
+    ix = np.clip(np.floor(fx), 0, nx - 2).astype(int)
+    iy = np.clip(np.floor(fy), 0, ny - 2).astype(int)
+    tx, ty = fx - ix, fy - iy
+    return ((h[iy, ix] * (1 - tx) + h[iy, ix + 1] * tx) * (1 - ty)
+            + (h[iy + 1, ix] * (1 - tx) + h[iy + 1, ix + 1] * tx) * ty)
+
+
+def _hillshade(h: np.ndarray, spacing: float = 1.0) -> np.ndarray:
+    """RGB(A) of ``h`` coloured by the terrain colormap and lit from the north-west."""
+    ls = LightSource(azdeg=315, altdeg=45)
+    cmap = matplotlib.colormaps[TERRAIN_CMAP]
+    lo, hi = float(h.min()), float(h.max())
+    norm = Normalize(lo, hi if hi > lo else lo + 1.0)
+    return ls.shade(h, cmap=cmap, norm=norm, blend_mode="soft", dx=spacing, dy=spacing)
+
+
+def _history(history: Records) -> dict[str, np.ndarray]:
+    """Records leaves as host arrays with a leading run axis ``(B, G, ...)``."""
+    if not isinstance(history, Records):
+        raise TypeError(f"history must be a jaxpath.ga.Records, got {type(history).__name__}")
+    out = {}
+    single = np.ndim(history.best_cost) == 1
+    for name in ("best_cost", "mean_cost", "best_terms", "satisfied", "feasible",
+                 "best_count"):
+        a = np.asarray(getattr(history, name), np.float64)
+        out[name] = a[None] if single else a
+    if out["best_cost"].ndim != 2 or out["best_cost"].shape[1] == 0:
+        raise ValueError(
+            f"history.best_cost must be (G,) or (B, G) with G >= 1, got "
+            f"{np.shape(history.best_cost)}"
+        )
+    return out
+
+
+def _pick_run(a: np.ndarray, run: int | None) -> np.ndarray:
+    if run is None:
+        return a
+    if not -a.shape[0] <= run < a.shape[0]:
+        raise IndexError(f"run={run} out of range for {a.shape[0]} runs")
+    return a[run : run + 1] if run >= 0 else a[run:][:1]
+
+
+def _band(ax: Axes, g: np.ndarray, runs: np.ndarray, colour, label: str, lw=1.6, ls="-"):
+    """Median over runs (a line) with the 10-90 percentile band; one run: just the line.
+
+    The legend's title says which (:func:`_legend_title`)."""
+    if runs.shape[0] == 1:
+        ax.plot(g, runs[0], color=colour, lw=lw, ls=ls, label=label)
+        return
+    med = np.median(runs, axis=0)
+    lo, hi = np.percentile(runs, [10, 90], axis=0)
+    ax.plot(g, med, color=colour, lw=lw, ls=ls, label=label)
+    ax.fill_between(g, lo, hi, color=colour, alpha=0.2, lw=0)
+
+
+def _final(runs: np.ndarray) -> str:
+    """The last generation's (median) value, for a legend label (lines at 0 or at the
+    population size hide each other)."""
+    return f"{float(np.median(runs[:, -1])):g} at the end"
+
+
+def _legend_title(runs: int, run: int | None) -> str:
+    if run is not None:
+        return f"run {run}"
+    return "one run" if runs == 1 else f"median of {runs} runs, 10-90 % band"
+
+
+# ------------------------------------------------------------------------------ 3-D paths
+
+
+def plot_path_3d(
+    terrain: Terrain,
+    paths: Sequence[np.ndarray] | np.ndarray,
+    *,
+    ax: Axes | None = None,
+    title: str | None = None,
+    labels: Sequence[str] | None = None,
+) -> Figure:
+    """Shaded terrain surface with one or more paths in 3-D (paper figs. 9-10).
+
+    Each path is drawn as its dense clamped cubic B-spline (400 samples, through
+    :func:`jaxpath.spline.basis_matrix`) over its control polygon (thin, dashed, with
+    markers), with the source (green triangle) and destination (gold star) marked. Grids
+    larger than 128 per side are subsampled for the surface only.
+
+    Args:
+      terrain: a single :class:`~jaxpath.terrain.Terrain`.
+      paths: control points ``(n_i, 3)`` per path (a list, or one ``(n, 3)`` array); may
+        be empty to draw the terrain alone.
+      ax: a 3-D axes (``projection="3d"``) to draw on; default a new figure.
+      title: axes title.
+      labels: one legend label per path (default "path 1", ...).
+
+    Returns:
+      The Figure.
+    """
+    if isinstance(paths, np.ndarray) and paths.ndim == 2:
+        paths = [paths]
+    paths = [_as_path(p, f"paths[{i}]") for i, p in enumerate(paths)]
+    if labels is not None and len(labels) != len(paths):
+        raise ValueError(f"got {len(labels)} labels for {len(paths)} paths")
+    own_figure = ax is None
+    if own_figure:
+        fig = _new_figure((8.0, 6.4 + 0.18 * (len(paths) + 1) // 2))
+        ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    else:
+        fig = ax.get_figure()
+        if getattr(ax, "name", "") != "3d":
+            raise ValueError("plot_path_3d needs a 3-D axes (add_subplot(projection='3d'))")
+        ax.computed_zorder = False
+
+    gx, gy, h = _grid(terrain)
+    step = max(1, math.ceil(max(h.shape) / MAX_SURFACE_SIDE))
+    iy = np.unique(np.r_[np.arange(0, h.shape[0], step), h.shape[0] - 1])
+    ix = np.unique(np.r_[np.arange(0, h.shape[1], step), h.shape[1] - 1])
+    hs = h[np.ix_(iy, ix)]
+    X, Y = np.meshgrid(gx[ix], gy[iy])
+    rgb = _hillshade(hs, spacing=float(gx[1] - gx[0]) * step if gx.size > 1 else 1.0)
+    ax.plot_surface(X, Y, hs, facecolors=rgb, rstride=1, cstride=1, linewidth=0,
+                    antialiased=False, shade=False, zorder=1)
+
+    handles = []
+    for i, ctrl in enumerate(paths):
+        colour = _PATH_COLOURS[i % len(_PATH_COLOURS)]
+        label = labels[i] if labels is not None else f"path {i + 1}"
+        c = _dense_curve(ctrl)
+        (line,) = ax.plot(c[:, 0], c[:, 1], c[:, 2], color=colour, lw=2.2, zorder=5,
+                          label=f"{label} ({_count_label(ctrl)})")
+        ax.plot(ctrl[:, 0], ctrl[:, 1], ctrl[:, 2], color=colour, lw=0.8, ls="--",
+                marker="o", ms=3.5, alpha=0.85, zorder=4)
+        handles.append(line)
+    if paths:
+        src, dst = paths[0][0], paths[0][-1]
+        ax.plot([src[0]], [src[1]], [src[2]], zorder=6, **_SOURCE_STYLE)
+        ax.plot([dst[0]], [dst[1]], [dst[2]], zorder=6, **_DEST_STYLE)
+        handles += [
+            Line2D([], [], **_SOURCE_STYLE, label="source"),
+            Line2D([], [], **_DEST_STYLE, label="destination"),
+            Line2D([], [], color="0.3", lw=0.8, ls="--", marker="o", ms=3.5,
+                   label="control polygon"),
+        ]
+        if own_figure:  # below the axes, outside the plot
+            fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8,
+                       frameon=False)
+        else:
+            ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
+
+    zmax = max([float(h.max())] + [float(p[:, 2].max()) for p in paths])
+    zmin = float(h.min())
+    ax.set_xlim(gx[0], gx[-1])
+    ax.set_ylim(gy[0], gy[-1])
+    ax.set_zlim(zmin, zmax + 0.05 * (zmax - zmin + 1.0))
+    xr, yr = gx[-1] - gx[0], gy[-1] - gy[0]
+    # zoom < 1 leaves room inside the axes for the tick and axis labels.
+    ax.set_box_aspect((xr, yr, 0.45 * max(xr, yr)), zoom=0.9)
+    ax.view_init(elev=38, azim=-120)
+    ax.set_xlabel("x (east)")
+    ax.set_ylabel("y (north)")
+    ax.set_zlabel("z (altitude)")
+    if title:
+        ax.set_title(title)
+    fig.colorbar(
+        ScalarMappable(Normalize(zmin, max(float(h.max()), zmin + 1e-6)), TERRAIN_CMAP),
+        ax=ax, shrink=0.55, pad=0.02, label="ground height",
+    )
+    return fig
+
+
+# ------------------------------------------------------------------------------ plan + profile
+
+
+def plot_plan_profile(
+    terrain: Terrain,
+    path: np.ndarray,
+    cost_settings: CostSettings,
+    *,
+    fig: Figure | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Plan view and altitude profile of one path.
+
+    Left: the terrain as a hillshade with height contours (world extent: the origin is the
+    centre of cell (0, 0)), the curve in x-y and its control points. Right: along the
+    curve's arc length, the ground under the path, the ``[ground + d_min, ground + d_max]``
+    band, the path's altitude and the cost's ``S = cost_settings.samples`` samples, red where
+    the vertical clearance is outside the band. (The cost's ``f21`` uses the 3-D distance to
+    the neighbouring grid points, so near steep slopes a sample can be penalised while its
+    vertical clearance is inside the band.)
+
+    Args:
+      terrain: a single terrain.
+      path: control points ``(n, 3)``.
+      cost_settings: supplies ``d_min``, ``d_max`` and ``samples``.
+      fig: a figure to draw on (two axes are added); default a new one.
+      title: figure title.
+
+    Returns:
+      The Figure.
+    """
+    ctrl = _as_path(path)
+    gx, gy, h = _grid(terrain)
+    d_min, d_max, S = cost_settings.d_min, cost_settings.d_max, cost_settings.samples
+    if fig is None:
+        fig = _new_figure((12.5, 5.0))
+    ax_plan, ax_prof = fig.subplots(1, 2, width_ratios=(1.0, 1.45))
+
+    dx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
+    dy = float(gy[1] - gy[0]) if gy.size > 1 else 1.0
+    extent = (gx[0] - dx / 2, gx[-1] + dx / 2, gy[0] - dy / 2, gy[-1] + dy / 2)
+    ax_plan.imshow(_hillshade(h, dx), origin="lower", extent=extent, interpolation="bilinear")
+    if float(h.max()) > float(h.min()):
+        cs = ax_plan.contour(gx, gy, h, levels=8, colors="k", linewidths=0.4, alpha=0.45)
+        ax_plan.clabel(cs, fontsize=6, fmt="%.0f")
+    # Dense curve: its samples include the cost's S samples (every k-th).
+    k = max(1, math.ceil(PATH_SAMPLES / max(S - 1, 1)))
+    dense = _dense_curve(ctrl, (S - 1) * k + 1)
+    ax_plan.plot(dense[:, 0], dense[:, 1], color="#d62728", lw=2.0, label="path (B-spline)")
+    ax_plan.plot(ctrl[:, 0], ctrl[:, 1], color="k", lw=0.8, ls="--", marker="o", ms=4,
+                 mfc="white", label=_count_label(ctrl))
+    ax_plan.plot(*ctrl[0, :2], **_SOURCE_STYLE, label="source")
+    ax_plan.plot(*ctrl[-1, :2], **_DEST_STYLE, label="destination")
+    ax_plan.set_xlim(extent[0], extent[1])
+    ax_plan.set_ylim(extent[2], extent[3])
+    ax_plan.set_aspect("equal")
+    ax_plan.set_xlabel("x (east)")
+    ax_plan.set_ylabel("y (north)")
+    ax_plan.set_title("plan view")
+    ax_plan.legend(loc="lower right", fontsize=7, framealpha=0.85)
+    fig.colorbar(ScalarMappable(Normalize(float(h.min()), max(float(h.max()), 1e-6)),
+                                TERRAIN_CMAP), ax=ax_plan, shrink=0.8, label="ground height")
+
+    seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    ground = _bilinear(dense[:, 0], dense[:, 1], gx, gy, h)
+    base = min(float(ground.min()), float(h.min()))
+    ax_prof.fill_between(s, base, ground, color="#8c6d46", alpha=0.55, lw=0, label="ground")
+    ax_prof.fill_between(s, ground + d_min, ground + d_max, color="#2ca02c", alpha=0.18, lw=0,
+                         label=f"band: ground + [{d_min:g}, {d_max:g}]")
+    ax_prof.plot(s, ground, color="#5b4427", lw=1.0)
+    ax_prof.plot(s, dense[:, 2], color="#1f77b4", lw=1.8, label="path altitude")
+    cs_s, cs_z, cs_g = s[::k], dense[::k, 2], ground[::k]
+    clear = cs_z - cs_g
+    out = (clear < d_min) | (clear > d_max)
+    ax_prof.plot(cs_s[~out], cs_z[~out], ls="none", marker="o", ms=2.5, color="#1f77b4",
+                 label=f"cost samples in band ({int((~out).sum())}/{S})")
+    ax_prof.plot(cs_s[out], cs_z[out], ls="none", marker="o", ms=4, color="red",
+                 label=f"cost samples out of band ({int(out.sum())}/{S})")
+    ax_prof.set_xlim(0.0, s[-1] if s[-1] > 0 else 1.0)
+    ax_prof.set_xlabel("arc length along the path")
+    ax_prof.set_ylabel("altitude z")
+    ax_prof.set_title("altitude profile")
+    ax_prof.legend(loc="best", fontsize=7, framealpha=0.85)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+# ------------------------------------------------------------------------------ GA histories
+
+
+def plot_convergence(
+    history: Records,
+    *,
+    ax: Axes | None = None,
+    run: int | None = None,
+    title: str | None = None,
+    label: str | None = None,
+    series: Sequence[str] = ("best", "mean"),
+) -> Figure:
+    """Best and mean cost per generation (paper figs. 3-4, as cost rather than fitness).
+
+    With ``(B, G)`` records and ``run=None`` each series is the median over the B runs with
+    a 10-90 percentile band; ``run=i`` plots run i alone. The y-axis is logarithmic when
+    every plotted value is positive. With ``population`` normalisation the costs are
+    relative to each generation's population, so they need not decrease as the GA improves
+    (pair the plot with :func:`plot_best_length` or :func:`plot_penalties`).
+
+    Args:
+      history: :class:`~jaxpath.ga.Records` (``Result.history``).
+      ax: axes to draw on; default a new figure.
+      run: one run's index, or ``None`` for the median over runs.
+      title: axes title.
+      label: prefix of the legend labels (e.g. the terrain's name); with a label, each call
+        on the same axes takes the next colour of the cycle.
+      series: which of ``"best"`` and ``"mean"`` to draw.
+
+    Returns:
+      The Figure.
+    """
+    series = tuple(series)
+    if not series or any(x not in ("best", "mean") for x in series):
+        raise ValueError(f"series must be a non-empty subset of ('best', 'mean'), got {series}")
+    hist = _history(history)
+    fig, ax = _axes(ax)
+    B, G = hist["best_cost"].shape
+    g = np.arange(1, G + 1)
+    prefix = f"{label}: " if label else ""
+    colours = {"best": "#1f77b4", "mean": "#ff7f0e"}
+    if label is not None:  # several calls on one axes: one colour per call
+        colours = dict.fromkeys(("best", "mean"), f"C{len(ax.get_legend_handles_labels()[0])}")
+    plotted = []
+    for name in series:
+        runs = _pick_run(hist[f"{name}_cost"], run)
+        _band(ax, g, runs, colours[name], f"{prefix}{name} cost",
+              ls="-" if name == "best" else "--")
+        plotted.append(runs)
+    values = np.concatenate([p.ravel() for p in plotted])
+    if np.all(values > 0):
+        ax.set_yscale("log")
+    ax.set_xlim(1, max(G, 2))
+    ax.set_xlabel("generation")
+    ax.set_ylabel("normalised cost")
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=8, title=_legend_title(B, run), title_fontsize=7)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_best_length(history: Records, *, ax: Axes | None = None, run: int | None = None,
+                     title: str | None = None, label: str | None = None) -> Figure:
+    """The best path's raw length f4 per generation (an absolute companion of
+    :func:`plot_convergence`: it does not depend on the normalisation).
+
+    Args:
+      history: :class:`~jaxpath.ga.Records`.
+      ax: axes to draw on; default a new figure.
+      run: one run's index, or ``None`` for the median over runs (10-90 percentile band).
+      title: axes title.
+      label: legend label (default "length of the best path").
+
+    Returns:
+      The Figure.
+    """
+    hist = _history(history)
+    fig, ax = _axes(ax)
+    B, G = hist["best_cost"].shape
+    length = _pick_run(hist["best_terms"][..., 3], run)
+    colour = f"C{len(ax.get_legend_handles_labels()[0]) + 2}" if label else "#8c564b"
+    _band(ax, np.arange(1, G + 1), length, colour, label or "length f4 of the best path")
+    ax.set_xlim(1, max(G, 2))
+    ax.set_xlabel("generation")
+    ax.set_ylabel("length f4 (world units)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, title=_legend_title(B, run), title_fontsize=7)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_penalties(history: Records, *, ax: Axes | None = None, run: int = 0,
+                   title: str | None = None) -> Figure:
+    """The best path's raw hard-constraint terms f1, f2, f3 per generation (paper fig. 5).
+
+    f1 is a count of colliding samples; f2 (clearance band) and f3 (curvature) are sums of
+    per-sample relative violations. The y-axis is symmetric-log so that exact zeros (the
+    constraint met) sit just above the axis while small violations stay visible.
+
+    Args:
+      history: :class:`~jaxpath.ga.Records`.
+      ax: axes to draw on; default a new figure.
+      run: the run to plot (the best path of one run; a median would mix paths).
+      title: axes title.
+
+    Returns:
+      The Figure.
+    """
+    hist = _history(history)
+    terms = _pick_run(hist["best_terms"], run)[0]
+    fig, ax = _axes(ax)
+    g = np.arange(1, terms.shape[0] + 1)
+    names = ("f1: collisions (samples)", "f2: clearance band", "f3: curvature")
+    for j, (name, colour) in enumerate(zip(names, ("#d62728", "#2ca02c", "#9467bd"),
+                                           strict=True)):
+        zero = " (0 throughout)" if not np.any(terms[:, j]) else ""
+        ax.plot(g, terms[:, j], color=colour, lw=(2.4, 1.6, 1.6)[j], label=name + zero,
+                ls=("-", "--", ":")[j])
+    linthresh = 1e-2
+    ax.set_yscale("symlog", linthresh=linthresh)
+    top = max(float(terms[:, :3].max()), 1.0)
+    ax.set_ylim(-0.25 * linthresh, top * 2.0)
+    ax.set_xlim(1, max(terms.shape[0], 2))
+    ax.set_xlabel("generation")
+    ax.set_ylabel("raw penalty of the best path")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, title=f"run {run}", title_fontsize=7)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_feasibility(history: Records, population: int | GASettings, *, ax: Axes | None = None,
+                     run: int | None = None, title: str | None = None) -> Figure:
+    """Individuals satisfying each hard constraint, and all three, per generation (fig. 6).
+
+    Args:
+      history: :class:`~jaxpath.ga.Records`.
+      population: the population size (or the :class:`~jaxpath.ga.GASettings`), the
+        y-axis' top.
+      ax: axes to draw on; default a new figure.
+      run: one run's index, or ``None`` for the median over runs (10-90 percentile band).
+      title: axes title.
+
+    Returns:
+      The Figure.
+    """
+    pop = int(getattr(population, "population", population))
+    if pop < 1:
+        raise ValueError(f"population must be >= 1, got {pop}")
+    hist = _history(history)
+    sat = _pick_run(hist["satisfied"], run)
+    feas = _pick_run(hist["feasible"], run)
+    fig, ax = _axes(ax)
+    g = np.arange(1, sat.shape[1] + 1)
+    ax.axhline(pop, color="0.75", lw=0.8, zorder=0)
+    names = ("f1 = 0 (no collision)", "f2 = 0 (inside the band)", "f3 = 0 (curvature)")
+    for j, (name, colour) in enumerate(zip(names, ("#d62728", "#2ca02c", "#9467bd"),
+                                           strict=True)):
+        _band(ax, g, sat[:, :, j], colour, f"{name}: {_final(sat[:, :, j])}",
+              lw=1.6, ls=("-", "--", ":")[j])
+    _band(ax, g, feas, "k", f"all three (feasible): {_final(feas)}", lw=2.4)
+    ax.set_ylim(-0.03 * pop, pop * 1.05)
+    ax.set_xlim(1, max(sat.shape[1], 2))
+    ax.set_xlabel("generation")
+    ax.set_ylabel(f"individuals (of {pop})")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="center right", title=_legend_title(sat.shape[0], run),
+              title_fontsize=7)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+# ------------------------------------------------------------------------------ saving
+
+
+def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
+    """Write ``fig`` as a PNG at ``path`` atomically (temporary file, then rename), then
+    close it. Returns the path."""
+    path = Path(path)
+    try:
+        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
+    finally:
+        # A figure made through pyplot must be released there; if pyplot was never imported
+        # the figure cannot be one of its figures (and importing it here is not needed).
+        plt = sys.modules.get("matplotlib.pyplot")
+        if plt is not None:
+            plt.close(fig)
+    return path

@@ -1,0 +1,292 @@
+"""The ``jaxpath`` command line (``plan``, ``reproduce``, ``bench``), in-process and installed.
+
+Every planning test uses one small problem (33 x 33 terrain, population 20, 20 generations,
+S = 32, 2 seeds) with identical settings, so the compiled program is shared between them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxpath
+from jaxpath import cli
+
+SETTINGS = ["--population", "20", "--generations", "20", "--samples", "32", "--seeds", "2",
+            "--n-init", "6"]
+SMALL = ["--size", "33", *SETTINGS]
+FILES = ("result.json", "result.npz", "path.csv", "curve.csv", "path3d.png", "profile.png",
+         "convergence.png", "plan.toml")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fast_compile():
+    """XLA compilation dominates these tiny runs (the results are not what is tested here):
+    compile with fewer optimisations in this module, and restore the setting after it."""
+    import jax
+
+    before = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", True)
+    yield
+    jax.config.update("jax_disable_most_optimizations", before)
+
+
+def _main(argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = cli.main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    """One ``jaxpath plan`` on the default (generated hill) terrain, progress on."""
+    out = tmp_path_factory.mktemp("plan") / "out"
+    rc, stdout, stderr = _main(["plan", *SMALL, "--out", out])
+    assert rc == 0, stderr
+    return out, stdout, stderr
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.asarray(rows[1:], np.float64)
+
+
+def _check_outputs(out: Path, terrain: jaxpath.Terrain) -> jaxpath.Result:
+    for name in FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    r = jaxpath.load_result(out / "result")
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["arrays"] == "result.npz"
+    assert len(meta["runs"]) == r.seeds.size == 2
+    assert meta["dense_samples"] == r.dense_samples
+    assert meta["settings"]["cost"]["samples"] == r.cost_settings.samples == 32
+    assert meta["settings"]["ga"]["population"] == r.ga_settings.population == 20
+    assert meta["settings"]["ga"]["generations"] == r.history.best_cost.shape[1] == 20
+    for i, run in enumerate(meta["runs"]):
+        assert run["seed"] == int(r.seeds[i])
+        assert run["strategy"] == jaxpath.STRATEGIES[int(r.strategies[i])]
+        np.testing.assert_allclose(run["control_points"], r.path(i), atol=1e-4)
+        assert run["feasible"] == bool(r.feasible[i])
+        assert run["dense_feasible"] == bool(r.dense_feasible[i])
+        np.testing.assert_allclose([run["f1"], run["f2"], run["f3"], run["length"],
+                                    run["cost"]], r.best_terms[i], rtol=1e-6)
+        np.testing.assert_allclose([run["dense"][k] for k in ("f1", "f2", "f3", "length")],
+                                   r.dense[i, :4], rtol=1e-6)
+
+    best = cli.best_run(r)
+    header, ctrl = _read_csv(out / "path.csv")
+    assert header == ["index", "x", "y", "z", "ground", "clearance"]
+    np.testing.assert_allclose(ctrl[:, 1:4], r.path(best), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(ctrl[:, 5], ctrl[:, 3] - ctrl[:, 4], atol=1e-3)
+
+    header, curve = _read_csv(out / "curve.csv")
+    assert header == ["u", "x", "y", "z", "ground", "clearance"]
+    assert curve.shape == (r.dense_samples, 6)
+    np.testing.assert_allclose(curve[[0, -1], 1:4], r.path(best)[[0, -1]], atol=1e-2)
+    ground = np.asarray(terrain.height(curve[:, 1], curve[:, 2]))
+    np.testing.assert_allclose(curve[:, 4], ground, atol=1e-2)
+    np.testing.assert_allclose(curve[:, 5], curve[:, 3] - curve[:, 4], atol=1e-3)
+    return r
+
+
+def test_plan_generated_terrain(planned):
+    out, stdout, stderr = planned
+    r = _check_outputs(out, cli.default_setup("hill", size=33).terrain)
+    assert "generation 20/20" in stderr  # progress is on by default
+    assert "feasible:" in stdout and "length" in stdout and "control points" in stdout
+    for name in FILES:
+        assert name in stdout
+    best = cli.best_run(r)
+    assert f"seed {int(r.seeds[best])}" in stdout
+
+
+def test_plan_toml_written_reads_back(planned):
+    out, _, _ = planned
+    rc, stdout, stderr = _main(["plan", "--config", out / "plan.toml", "--dry-run"])
+    assert rc == 0, stderr
+    again = tomllib.loads(stdout)
+    first = tomllib.loads((out / "plan.toml").read_text())
+    assert again == first
+    r = jaxpath.load_result(out / "result")
+    assert jaxpath.CostSettings(**{k: (None if v == "none" else v)
+                                   for k, v in again["cost"].items()}) == r.cost_settings
+
+
+def test_plan_npz_terrain(tmp_path):
+    heights = np.asarray(jaxpath.terrain.midpoint(33, seed=5, height_range=80.0).heights)
+    path = tmp_path / "dem.npz"
+    np.savez(path, elevation=heights)
+    out = tmp_path / "out"
+    terrain = jaxpath.terrain.load(path)
+    z = float(terrain.height(29, 30)) + 20
+    rc, stdout, stderr = _main(["plan", *SETTINGS, "--terrain", path, "--out", out,
+                                "--source", 3, 4, "--destination", 29, 30, z])
+    assert rc == 0, stderr
+    r = _check_outputs(out, terrain)
+    src, dst = r.path(0)[0], r.path(0)[-1]
+    np.testing.assert_allclose(src, [3, 4, float(terrain.height(3, 4)) + 15], atol=1e-3)
+    np.testing.assert_allclose(dst, [29, 30, z], atol=1e-3)
+    assert "dem.npz" in stdout
+
+
+def test_config_honoured_and_flags_override(tmp_path):
+    cfg = tmp_path / "plan.toml"
+    cfg.write_text(
+        '[plan]\nsize = 33\nseeds = 3\naltitude = 20\nterrain = "midpoint"\n\n'
+        '[cost]\nd_min = 4.0\nsamples = 48\nweights = [1, 2, 1, 1]\nz_ceiling = 300\n\n'
+        '[ga]\npopulation = 30\ngenerations = 7\nstrategy = "threshold_insert_delete"\n'
+        'mutation_rate = 0.2\n'
+    )
+    rc, stdout, stderr = _main(["plan", "--config", cfg, "--dry-run", "--population", "20",
+                                "--samples", "40", "--mutation-rate", "none"])
+    assert rc == 0, stderr
+    eff = tomllib.loads(stdout)
+    assert eff["plan"]["size"] == 33 and eff["plan"]["seeds"] == 3
+    assert eff["plan"]["terrain"] == "midpoint"
+    assert eff["cost"]["d_min"] == 4.0 and eff["cost"]["weights"] == [1.0, 2.0, 1.0, 1.0]
+    assert eff["cost"]["z_ceiling"] == 300.0
+    assert eff["cost"]["samples"] == 40  # flag over file
+    assert eff["ga"]["population"] == 20  # flag over file
+    assert eff["ga"]["mutation_rate"] == "none"  # flag over file, None
+    assert eff["ga"]["generations"] == 7
+    assert eff["ga"]["strategy"] == "threshold_insert_delete"
+    terrain = cli.default_setup("midpoint", size=33).terrain
+    z = float(terrain.height(2, 2)) + 20
+    np.testing.assert_allclose(eff["plan"]["source"], [2, 2, z], atol=1e-4)
+
+
+def test_every_settings_field_is_a_flag():
+    rc, stdout, _ = _main(["plan", "--help"])
+    assert rc == 0
+    for cls in (jaxpath.CostSettings, jaxpath.GASettings):
+        for f in dataclasses.fields(cls):
+            assert "--" + f.name.replace("_", "-") in stdout, f.name
+    for flag in ("--min-angle", "--seeds", "--config", "--out", "--no-progress", "--terrain",
+                 "--terrain-seed", "--size", "--source", "--destination", "--altitude"):
+        assert flag in stdout
+
+
+@pytest.mark.parametrize("argv", [[], ["plan"], ["reproduce"], ["bench"]])
+def test_help_exits_zero(argv):
+    rc, stdout, _ = _main([*argv, "--help"])
+    assert rc == 0
+    assert "usage:" in stdout
+
+
+BAD_TOML = "[ga]\npopulation = = 3\n"
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--strategy", "nope"], "--strategy"),
+    (["--d-max", "3"], "d_max"),
+    (["--source", "500", "2"], "outside the terrain"),
+    (["--source", "2", "2", "-50"], "not above the ground"),
+    (["--terrain", "{tmp}/missing.npz"], "not found"),
+    (["--config", "{tmp}/bad.toml"], "invalid TOML"),
+    (["--config", "{tmp}/unknown.toml"], "unknown key"),
+    (["--population", "x"], "--population"),
+    (["--n-init", "40"], "n_init"),
+    (["--terrain", "midpoint", "--size", "30"], "midpoint size"),
+    (["--nonsense"], "unrecognized"),
+])
+def test_bad_arguments_one_line(tmp_path, capsys, extra, needle):
+    (tmp_path / "bad.toml").write_text(BAD_TOML)
+    (tmp_path / "unknown.toml").write_text("[ga]\npopulations = 3\n")
+    out = tmp_path / "out"
+    argv = ["plan", *SETTINGS, *[a.format(tmp=tmp_path) for a in extra], "--out", str(out)]
+    rc = cli.main(argv)
+    captured = capsys.readouterr()
+    assert rc == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("jaxpath: error: ") and needle in lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert not out.exists()
+
+
+def test_library_errors_during_the_run_are_one_line(monkeypatch, tmp_path, capsys):
+    def bad_run(*args, **kwargs):
+        raise ValueError("GASettings.something=3: a message\nover two lines")
+
+    monkeypatch.setattr(jaxpath, "run", bad_run)
+    rc = cli.main(["plan", *SMALL, "--no-progress", "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert rc == 2
+    assert captured.err == "jaxpath: error: GASettings.something=3: a message over two lines\n"
+
+
+def test_no_command_is_an_error(capsys):
+    assert cli.main([]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("jaxpath: error:")
+
+
+def test_reproduce_forwards(monkeypatch, tmp_path, capsys):
+    from jaxpath import experiments
+
+    calls = []
+
+    def fake(out_dir, quick=False, progress=False):
+        calls.append((out_dir, quick, progress))
+        return {"summary": Path(out_dir) / "summary.json"}
+
+    monkeypatch.setattr(experiments, "reproduce", fake)
+    assert cli.main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert calls == [(tmp_path, True, False)]
+    assert cli.main(["reproduce"]) == 0
+    assert calls[-1] == (Path("out/reproduce"), False, True)
+
+
+def test_bench_quick_cost_json(capsys):
+    rc = cli.main(["bench", "--quick", "--only", "cost", "--json", "--n", "32",
+                   "--min-time", "0.01"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    report = json.loads(captured.out)
+    assert {"machine", "cost", "quick", "jaxpath_version"} <= set(report)
+    assert "ga" not in report
+    for key in ("jax_version", "device", "cpu_count", "platform", "backend"):
+        assert key in report["machine"]
+    (row,) = report["cost"]["rows"]
+    assert row["n"] == 32 and row["samples"] == 100 and row["neighbourhood"] == 1
+    for key in ("jax_evaluate_per_s", "jax_kernel_per_s", "numpy_per_s", "speedup"):
+        assert row[key] > 0
+    assert row["agree"] and row["max_abs_cost_diff"] <= 1e-3
+    assert row["timing"]["numpy"]["repeats"] >= 5
+
+
+def test_bench_bad_argument(capsys):
+    assert cli.main(["bench", "--only", "everything"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("jaxpath: error:")
+
+
+def test_console_script_help():
+    exe = shutil.which("jaxpath")
+    if exe is None:
+        candidate = Path(sys.executable).with_name("jaxpath")
+        exe = str(candidate) if candidate.exists() else None
+    if exe is None:
+        pytest.skip("the jaxpath console script is not installed (pip install -e .)")
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    p = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120, env=env)
+    assert p.returncode == 0, p.stderr
+    assert "plan" in p.stdout and "reproduce" in p.stdout and "bench" in p.stdout
+    p = subprocess.run([exe, "plan", "--strategy", "nope"], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert p.returncode == 2
+    assert p.stderr.startswith("jaxpath: error:") and "Traceback" not in p.stderr

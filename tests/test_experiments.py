@@ -1,0 +1,172 @@
+"""Tests for jaxpath.experiments and scripts/reproduce_paper.py (one shared quick run)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from jaxpath import experiments as ex  # noqa: E402
+from jaxpath.ga import STRATEGIES  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig9b", "fig10",
+           "fig10b")
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    """``reproduce(quick=True)`` once for the module: ``(out_dir, written)``."""
+    out = tmp_path_factory.mktemp("results")
+    return out, ex.reproduce(out, quick=True)
+
+
+def _markdown_tables(text: str) -> list[list[list[str]]]:
+    """Each Markdown table of ``text`` as rows of cells (header and separator dropped)."""
+    tables, cur = [], None
+    for line in text.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if cur is None:
+                cur = [cells]
+            elif not set("".join(cells)) <= set("-:"):
+                cur.append(cells)
+        elif cur is not None:
+            tables.append(cur[1:])
+            cur = None
+    if cur is not None:
+        tables.append(cur[1:])
+    return tables
+
+
+def test_setups_in_one_place():
+    names = [s.name for s in ex.PAPER_SETUPS]
+    assert names == ["terrain1", "terrain2"]
+    t1, t2 = ex.PAPER_SETUPS
+    assert (t1.generator, t1.n_init, t2.generator, t2.n_init) == ("midpoint", 5, "hill", 8)
+    assert dict(t1.generator_kwargs) == {"size": 128, "roughness": 1.0, "height_range": 120.0}
+    for s in ex.PAPER_SETUPS:
+        assert (s.d_min, s.d_max, s.min_angle_deg, s.min_points) == (5.0, 30.0, 120.0, 5)
+        cs = s.cost_settings()
+        assert cs.normalisation == "population" and cs.max_points == s.max_points
+        assert s.ga_settings(ex.QUICK).n_init == s.n_init
+        hash(s)  # frozen and hashable, kwargs included
+    with pytest.raises(ValueError, match="generator"):
+        ex.PaperSetup(name="x", title="x", generator="nope", generator_kwargs={}, seed=0)
+    with pytest.raises(ValueError, match="n_init"):
+        ex.PaperSetup(name="x", title="x", generator="hill", generator_kwargs={}, seed=0,
+                      n_init=20)
+
+
+def test_paper_terrains():
+    ts = ex.paper_terrains(quick=True)
+    assert set(ts) == {"terrain1", "terrain2"}
+    for t in ts.values():
+        h = np.asarray(t.heights)
+        assert h.shape == (128, 128)
+        assert h.min() == 0.0 and h.max() == pytest.approx(120.0)
+    src, dst = ex.PAPER_SETUPS[0].endpoints(ts["terrain1"])
+    assert src[2] == pytest.approx(float(ts["terrain1"].height(2.0, 2.0)) + 15.0)
+    assert tuple(dst[:2]) == (125.0, 125.0)
+
+
+def test_reproduce_writes_every_file(quick):
+    out, written = quick
+    assert set(FIGURES) <= set(written)
+    assert {"tables_md", "tables_csv", "summary"} <= set(written)
+    for key in FIGURES:
+        assert written[key].parent == out
+        assert written[key].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", key
+    leftovers = [p.name for p in out.iterdir() if p.name.startswith(".")]
+    assert not leftovers  # atomic writes leave no temporaries
+    summary = json.loads(written["summary"].read_text())
+    assert summary["quick"] is True
+    assert summary["normalisation"] == "population"
+    # The grid is one program per distinct n_init, shared by both terrains.
+    n_values = set(ex.QUICK.sweep) | {s.n_init for s in ex.PAPER_SETUPS}
+    assert summary["compiled_programs"] == len(n_values)
+    assert len(summary["batches"]) == len(n_values) * len(ex.PAPER_SETUPS)
+    assert set(summary["files"]) == set(written)
+
+
+def test_tables_csv_matches_markdown(quick):
+    _, written = quick
+    with open(written["tables_csv"], newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    assert header == ["terrain", *ex.StrategyRow.HEADER]
+    md = _markdown_tables(written["tables_md"].read_text())
+    assert len(md) == 2  # table 1 and table 2
+    by_terrain = {}
+    for r in body:
+        by_terrain.setdefault(r[0], []).append(r[1:])
+    assert list(by_terrain) == ["terrain1", "terrain2"]
+    for table, name in zip(md, ("terrain1", "terrain2"), strict=True):
+        assert table == by_terrain[name]
+        assert [r[0] for r in table] == list(STRATEGIES)  # 4 rows per terrain
+
+
+def test_tables_have_paper_values_beside_ours(quick):
+    _, written = quick
+    with open(written["tables_csv"], newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 8
+    for r in rows:
+        pmin, pmean = ex.PAPER_TABLES[r["terrain"]][r["strategy"]]
+        assert float(r["paper_min_cost"]) == pytest.approx(pmin, abs=1e-6)
+        assert float(r["paper_mean_cost"]) == pytest.approx(pmean, abs=1e-6)
+        assert int(r["runs"]) == ex.QUICK.seeds
+        assert 0 <= int(r["feasible_dense"]) <= int(r["runs"])
+        assert 0.0 <= float(r["min_cost"]) <= float(r["mean_cost"])
+    assert ex.PAPER_TABLES["terrain1"]["update"] == (0.001161, 0.081276)
+    assert ex.PAPER_TABLES["terrain2"]["threshold_insert_delete"] == (0.001126, 0.104528)
+    text = written["tables_md"].read_text()
+    assert "relative to that run's final population" in text
+    assert "Quick mode" in text
+
+
+def test_strategy_table_is_one_batch_and_deterministic(quick):
+    """Called directly with the quick settings, ``strategy_table`` runs the same batch as
+    the reproduction (a compiled-program cache hit) and gives the same rows."""
+    _, written = quick
+    setup = ex.PAPER_SETUPS[0]
+    seeds = ex.QUICK.seed_list()
+    table = ex.strategy_table(setup, seeds, ex.QUICK.generations,
+                              ga_settings=setup.ga_settings(ex.QUICK))
+    assert [r.strategy for r in table.rows] == list(STRATEGIES)
+    assert table.rows[0].paper_mean_cost == 0.081276
+    with open(written["tables_csv"], newline="") as f:
+        saved = [r for r in csv.reader(f) if r[0] == setup.name]
+    # Same numbers as the reproduction; only the wall time (last column) differs.
+    assert [r[:-1] for r in table.csv_rows()] == [r[:-1] for r in saved]
+    assert table.markdown(1).count("\n| ") == 1 + len(STRATEGIES)
+
+    res = ex.convergence_runs(setup, setup.ga_settings(ex.QUICK), seeds, strategy=STRATEGIES)
+    assert list(res.strategies) == [i for i in range(len(STRATEGIES)) for _ in seeds]
+    assert list(res.seeds) == seeds * len(STRATEGIES)
+    upd = ex.select_runs(res, res.strategies == 0)
+    assert upd.history.best_cost.shape == (len(seeds), ex.QUICK.generations)
+    assert table.rows[0].min_cost == pytest.approx(upd.best_terms[:, 4].min())
+    again = ex.strategy_table(setup, seeds, ex.QUICK.generations, result=res)
+    assert [r[:-1] for r in again.csv_rows()] == [r[:-1] for r in table.csv_rows()]
+    with pytest.raises(ValueError, match="generations"):
+        ex.strategy_table(setup, seeds, 7, result=res)
+    with pytest.raises(ValueError, match="lacks"):
+        ex.strategy_table(setup, seeds, ex.QUICK.generations, result=upd)
+
+
+def test_script_bad_arguments_exit_nonzero_with_one_line():
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce_paper.py"),
+                           "--bogus"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "--bogus" in lines[0]

@@ -1,0 +1,234 @@
+"""The GA loop and batched runs: elitism, search quality, determinism, io, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxpath
+from jaxpath import ga, io, planner
+from jaxpath.cost import CostSettings
+from jaxpath.ga import GASettings
+
+TERRAIN = jaxpath.terrain.hill(size=32, iterations=20, min_radius=3, max_radius=10,
+                               height_range=30.0, seed=1)
+H = np.asarray(TERRAIN.heights)
+SRC = (1.0, 1.0, float(H[1, 1]) + 7.0)  # mid-band: an endpoint must itself be feasible
+DST = (30.0, 30.0, float(H[30, 30]) + 7.0)
+CS = CostSettings(d_min=2.0, d_max=12.0, samples=32, min_points=4, max_points=8)
+GS = GASettings(population=32, generations=80, n_init=5, offspring_pairs=4, ranking="feasible_first")
+SEEDS = [0, 1, 2, 3]
+
+
+@pytest.fixture(scope="module")
+def batch() -> jaxpath.Result:
+    return jaxpath.run(TERRAIN, SRC, DST, CS, GS, SEEDS)
+
+
+def test_elitism_best_cost_never_increases():
+    gs = dataclasses.replace(GS, ranking="weighted", generations=40)
+    r = jaxpath.run(TERRAIN, SRC, DST, CS, gs, SEEDS)
+    best = r.history.best_cost
+    assert best.shape == (len(SEEDS), gs.generations)
+    assert (np.diff(best, axis=1) <= 0).all()
+    assert (best[:, -1] < best[:, 0]).all()
+    np.testing.assert_allclose(best[:, -1], r.final.cost.min(axis=1))
+
+
+def test_feasible_first_never_loses_a_feasible_best(batch):
+    h = batch.history
+    best_feasible = (h.best_terms[..., :3] == 0).all(axis=-1)
+    # Once the best is feasible it stays feasible, and from then on its cost never rises.
+    assert (np.diff(best_feasible.astype(int), axis=1) >= 0).all()
+    both = best_feasible[:, 1:] & best_feasible[:, :-1]
+    assert (np.diff(h.best_cost, axis=1)[both] <= 0).all()
+
+
+def test_records_are_consistent_with_the_final_population(batch):
+    h = batch.history
+    flags = batch.final.feasible
+    np.testing.assert_array_equal(h.satisfied[:, -1], flags.sum(axis=1))
+    np.testing.assert_array_equal(h.feasible[:, -1], flags.all(axis=2).sum(axis=1))
+    assert ((h.best_count >= CS.min_points) & (h.best_count <= CS.max_points)).all()
+    # Every live chromosome keeps source first, destination last and a count in range.
+    f = batch.final
+    assert ((f.counts >= CS.min_points) & (f.counts <= CS.max_points)).all()
+    np.testing.assert_allclose(f.points[:, :, 0], np.broadcast_to(SRC, f.points[:, :, 0].shape))
+    last = np.take_along_axis(f.points, (f.counts - 1)[..., None, None], axis=2)[:, :, 0]
+    np.testing.assert_allclose(last, np.broadcast_to(DST, last.shape), rtol=1e-6)
+
+
+def test_ga_finds_feasible_paths_and_beats_random_search(batch):
+    assert batch.feasible.mean() >= 0.75
+    # Random search with the same number of evaluations: initial populations that large.
+    evals = GS.population + 2 * 2 * GS.offspring_pairs * GS.generations
+    keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(100, 100 + len(SEEDS)))
+    rs = dataclasses.replace(GS, population=evals)
+    init = jax.jit(jax.vmap(ga.init, in_axes=(0, None, None, None, None, None)),
+                   static_argnums=(4, 5))
+    state = init(keys, TERRAIN, jnp.asarray(SRC), jnp.asarray(DST), CS, rs)
+    random_best = np.asarray(state.cost).min(axis=1)
+    ga_best = batch.best_terms[:, 4]
+    assert np.median(ga_best) < np.median(random_best)
+    assert (ga_best < random_best).mean() >= 0.75
+
+
+def test_same_seeds_same_result_and_run_i_alone_equals_run_i_in_batch(batch):
+    again = jaxpath.run(TERRAIN, SRC, DST, CS, GS, SEEDS)
+    np.testing.assert_array_equal(again.best_points, batch.best_points)
+    np.testing.assert_array_equal(again.history.best_cost, batch.history.best_cost)
+    alone = jaxpath.run(TERRAIN, SRC, DST, CS, GS, [SEEDS[2]])
+    # Every decision is identical (so every chromosome is bit-identical); a cost summed by
+    # XLA in a batch of 4 may round 1 ulp away from the same sum in a batch of 1.
+    np.testing.assert_array_equal(alone.final.points[0], batch.final.points[2])
+    np.testing.assert_array_equal(alone.final.counts[0], batch.final.counts[2])
+    np.testing.assert_array_equal(alone.best_points[0], batch.best_points[2])
+    np.testing.assert_allclose(alone.history.best_cost[0], batch.history.best_cost[2],
+                               rtol=1e-6)
+
+
+def test_second_run_with_same_shapes_does_not_recompile(batch):
+    before = planner._scan_batch._cache_size(), planner._init_batch._cache_size()
+    jaxpath.run(TERRAIN, SRC, DST, CS, GS, [10, 11, 12, 13])
+    assert (planner._scan_batch._cache_size(), planner._init_batch._cache_size()) == before
+
+
+def test_strategies_share_one_program_and_differ():
+    gs = dataclasses.replace(GS, generations=30)
+    strategies = list(ga.STRATEGIES)
+    r = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [5] * 4, strategies=strategies)
+    before = planner._scan_batch._cache_size()
+    r2 = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [6] * 4, strategies=strategies[::-1])
+    assert planner._scan_batch._cache_size() == before
+    # Same seed, different strategies: different searches.
+    for i in range(1, 4):
+        assert not np.array_equal(r.final.points[0], r.final.points[i])
+    # Strategy i in a mixed batch equals it alone.
+    alone = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [6], strategies="update")
+    np.testing.assert_array_equal(alone.final.points[0], r2.final.points[3])
+
+
+@pytest.mark.filterwarnings("ignore:.*outside the clearance band")
+def test_batched_terrains_run_as_one_program():
+    other = jaxpath.terrain.hill(size=32, iterations=20, min_radius=3, max_radius=10,
+                                 height_range=30.0, seed=2)
+    stack = jax.tree.map(lambda a, b: jnp.stack([a, b]), TERRAIN, other)
+    src = (1.0, 1.0, 40.0)
+    dst = (30.0, 30.0, 40.0)
+    gs = dataclasses.replace(GS, generations=20)
+    both = jaxpath.run(stack, src, dst, CS, gs, [0, 0])
+    alone = jaxpath.run(other, src, dst, CS, gs, [0])
+    np.testing.assert_array_equal(both.final.points[1], alone.final.points[0])
+    np.testing.assert_array_equal(both.dense[1], alone.dense[0])
+
+
+def test_save_load_and_resume_are_identical(batch, tmp_path):
+    npz, js = jaxpath.save_result(batch, tmp_path / "run")
+    back = jaxpath.load_result(js)
+    for f in ("best_points", "best_counts", "best_terms", "dense", "seeds", "strategies"):
+        np.testing.assert_array_equal(getattr(back, f), getattr(batch, f))
+    for a, b in zip(jax.tree.leaves(back.history), jax.tree.leaves(batch.history), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(jax.tree.leaves(back.final), jax.tree.leaves(batch.final), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert (back.cost_settings, back.ga_settings) == (CS, GS)
+    assert not list(tmp_path.glob(".*tmp"))  # no temporary files left behind
+
+    ck = tmp_path / "ck.npz"
+    half = dataclasses.replace(GS)  # same settings; stop after the first chunk by hand
+    state = planner._init_batch(jax.vmap(jax.random.PRNGKey)(jnp.asarray(SEEDS)), TERRAIN,
+                                jnp.asarray(SRC, jnp.float32), jnp.asarray(DST, jnp.float32),
+                                jnp.zeros(4, jnp.int32), CS, half, False)
+    state, rec = planner._scan_batch(state, TERRAIN, CS, half, 40, False)
+    io.save_checkpoint(ck, state, [jax.device_get(rec)], np.asarray(SEEDS), np.zeros(4, int),
+                       CS, half)
+    resumed = jaxpath.run(TERRAIN, SRC, DST, CS, half, SEEDS, chunk=40, resume=ck)
+    np.testing.assert_array_equal(resumed.final.points, batch.final.points)
+    np.testing.assert_array_equal(resumed.history.best_cost, batch.history.best_cost)
+    # Chunked scanning with checkpoints ends identical to one scan.
+    ck2 = tmp_path / "ck2.npz"
+    chunked = jaxpath.run(TERRAIN, SRC, DST, CS, GS, SEEDS, chunk=40, checkpoint=ck2)
+    np.testing.assert_array_equal(chunked.final.points, batch.final.points)
+    assert ck2.is_file()
+
+
+def test_resume_refuses_other_settings(batch, tmp_path):
+    ck = tmp_path / "ck.npz"
+    jaxpath.run(TERRAIN, SRC, DST, CS, dataclasses.replace(GS, generations=2), SEEDS,
+                checkpoint=ck)
+    with pytest.raises(ValueError, match="other settings"):
+        jaxpath.run(TERRAIN, SRC, DST, CS, GS, SEEDS, resume=ck)
+
+
+def test_an_endpoint_outside_the_band_warns():
+    low = (30.0, 30.0, float(H[30, 30]) + 0.5)
+    with pytest.warns(UserWarning, match="destination=.*outside the clearance band"):
+        jaxpath.run(TERRAIN, SRC, low, CS, dataclasses.replace(GS, generations=1), [0])
+
+
+def test_progress_is_printed_per_chunk(capsys):
+    gs = dataclasses.replace(GS, generations=20)
+    jaxpath.run(TERRAIN, SRC, DST, CS, gs, [0], chunk=10, progress=True)
+    err = capsys.readouterr().err
+    assert "generation 10/20" in err and "generation 20/20" in err
+
+
+def test_dense_check_catches_what_the_samples_miss():
+    # A spike between two samples of a path flying low over flat ground.
+    h = np.zeros((40, 40), np.float32)
+    t = jaxpath.Terrain.from_array(h)
+    cs = CostSettings(d_min=1.0, d_max=10.0, samples=5, min_points=4, max_points=4)
+    p = np.array([[[0, 20, 3], [13, 20, 3], [26, 20, 3], [39, 20, 3]]], np.float32)
+    sx = np.asarray(jaxpath.sample_curve(p, np.array([4]), cs))[0, :, 0]
+    mid = int(round((sx[1] + sx[2]) / 2))
+    h[18:23, mid] = 2.9  # under 3 above ground at no sample's neighbourhood
+    t = jaxpath.Terrain.from_array(h)
+    coarse = jaxpath.evaluate(t, p, np.array([4]), cs)
+    assert bool(coarse.feasible[0])
+    dense, n = jaxpath.dense_check(t, p, np.array([4]), cs)
+    assert n >= 20 * cs.samples
+    assert dense[0, 4] == 0 and dense[0, 1] > 0
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(population=4, tournament=5), "population=4"),
+        (dict(population=1, tournament=1), "population=1"),
+        (dict(crossover_rate=1.5), "crossover_rate=1.5"),
+        (dict(mutation_rate=-0.1), "mutation_rate=-0.1"),
+        (dict(generations=0), "generations=0"),
+        (dict(strategy="swap"), "strategy='swap'"),
+        (dict(offspring_pairs=32), "offspring_pairs=32"),
+        (dict(ranking="best"), "ranking='best'"),
+    ],
+)
+def test_bad_ga_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(GS, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        (dict(gs=dataclasses.replace(GS, n_init=9)), "n_init=9"),
+        (dict(gs=dataclasses.replace(GS, threshold=3)), "threshold=3"),
+        (dict(source=(-5.0, 1.0, 50.0)), "outside the terrain"),
+        (dict(destination=(30.0, 30.0, float(H[30, 30]) - 1)), "not above the ground"),
+        (dict(seeds=[]), "non-empty"),
+        (dict(strategies="swap"), "unknown strategy 'swap'"),
+        (dict(strategies=["update", "update"]), "2 strategies for 4 seeds"),
+    ],
+)
+def test_bad_run_arguments_fail_before_compiling(change, match):
+    args = dict(source=SRC, destination=DST, gs=GS, seeds=SEEDS, strategies=None)
+    args.update(change)
+    before = planner._scan_batch._cache_size()
+    with pytest.raises(ValueError, match=match):
+        jaxpath.run(TERRAIN, args["source"], args["destination"], CS, args["gs"],
+                    args["seeds"], strategies=args["strategies"])
+    assert planner._scan_batch._cache_size() == before

@@ -1,0 +1,175 @@
+"""Tests for jaxpath.plotting: every figure, on a tiny terrain and a tiny shared GA run."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.image import AxesImage  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+import jaxpath  # noqa: E402
+from jaxpath import plotting  # noqa: E402
+from jaxpath.terrain import hill  # noqa: E402
+
+TERRAIN = hill(size=33, iterations=30, min_radius=3, max_radius=8, seed=3, height_range=40.0)
+COST = jaxpath.CostSettings(d_min=3.0, d_max=15.0, samples=32, min_points=5, max_points=8)
+GA = jaxpath.GASettings(population=20, generations=10, n_init=5)
+
+
+@pytest.fixture(scope="module")
+def result() -> jaxpath.Result:
+    """One tiny batched run (2 seeds), shared by every test of this module."""
+    src = (1.0, 1.0, float(TERRAIN.height(1.0, 1.0)) + 8.0)
+    dst = (31.0, 31.0, float(TERRAIN.height(31.0, 31.0)) + 8.0)
+    return jaxpath.run(TERRAIN, src, dst, COST, GA, seeds=[0, 1])
+
+
+def _lines(ax) -> list:
+    return [ln for ln in ax.get_lines() if ln.get_label() != "_nolegend_"]
+
+
+def _legend_texts(ax) -> list[str]:
+    leg = ax.get_legend()
+    assert leg is not None
+    return [t.get_text() for t in leg.get_texts()]
+
+
+def test_path_3d_draws_surface_curves_polygons_and_endpoints(result):
+    paths = [result.path(0), result.path(1)]
+    fig = plotting.plot_path_3d(TERRAIN, paths, title="tiny", labels=["a", "b"])
+    assert isinstance(fig, Figure)
+    ax = fig.axes[0]
+    assert ax.name == "3d"
+    assert any(isinstance(c, Poly3DCollection) for c in ax.collections)  # the surface
+    lines = ax.get_lines()
+    # Per path a dense curve and a dashed control polygon; then source and destination.
+    assert len(lines) == 2 * len(paths) + 2
+    curve, polygon = lines[0], lines[1]
+    assert len(curve.get_data_3d()[0]) == plotting.PATH_SAMPLES
+    assert polygon.get_linestyle() == "--" and polygon.get_marker() == "o"
+    assert len(polygon.get_data_3d()[0]) == result.best_counts[0]
+    # The curve is clamped: it starts at the source and ends at the destination.
+    x, y, z = curve.get_data_3d()
+    np.testing.assert_allclose([x[0], y[0], z[0]], result.path(0)[0], atol=1e-4)
+    np.testing.assert_allclose([x[-1], y[-1], z[-1]], result.path(0)[-1], atol=1e-4)
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert any(t.startswith("a (") for t in texts) and "source" in texts
+    assert ax.get_title() == "tiny"
+    assert len(fig.axes) == 2  # the colorbar
+
+
+def test_path_3d_on_given_axes_terrain_only_and_downsampling():
+    fig = Figure()
+    ax = fig.add_subplot(projection="3d")
+    big = jaxpath.Terrain.from_array(np.random.default_rng(0).random((300, 260)))
+    assert plotting.plot_path_3d(big, [], ax=ax) is fig
+    surf = [c for c in ax.collections if isinstance(c, Poly3DCollection)][0]
+    assert len(surf.get_facecolors()) <= 128 * 128
+    assert not ax.get_lines()
+    with pytest.raises(ValueError, match="3-D axes"):
+        plotting.plot_path_3d(TERRAIN, [], ax=Figure().add_subplot())
+    with pytest.raises(ValueError, match="shape"):
+        plotting.plot_path_3d(TERRAIN, [np.zeros((5, 2))])
+    with pytest.raises(ValueError, match="labels"):
+        plotting.plot_path_3d(TERRAIN, [np.zeros((5, 3))], labels=["a", "b"])
+
+
+def test_plan_profile_panels(result):
+    path = result.path(0)
+    fig = plotting.plot_plan_profile(TERRAIN, path, COST, title="profile")
+    plan, prof = fig.axes[0], fig.axes[1]
+    assert any(isinstance(im, AxesImage) for im in plan.get_images())
+    x0, x1, y0, y1 = TERRAIN.extent
+    np.testing.assert_allclose(plan.get_images()[0].get_extent(),
+                               (x0 - 0.5, x1 + 0.5, y0 - 0.5, y1 + 0.5))
+    assert plan.get_aspect() == 1.0
+    # Ground fill and the d_min..d_max band.
+    assert sum(isinstance(c, PolyCollection) for c in prof.collections) >= 2
+    labels = _legend_texts(prof)
+    assert any("band" in t for t in labels)
+    assert any("out of band" in t for t in labels)
+    # In-band plus out-of-band samples are the cost's S samples.
+    marks = [ln for ln in prof.get_lines() if ln.get_label().startswith("cost samples")]
+    assert sum(len(ln.get_xdata()) for ln in marks) == COST.samples
+    out = [ln for ln in marks if "out of band" in ln.get_label()][0]
+    assert out.get_color() == "red"
+    assert fig._suptitle.get_text() == "profile"
+
+
+def test_convergence_median_band_and_single_run(result):
+    fig = plotting.plot_convergence(result.history, title="conv")
+    ax = fig.axes[0]
+    assert [ln.get_label() for ln in _lines(ax)] == ["best cost", "mean cost"]
+    assert len(ax.collections) == 2  # 10-90 percentile bands
+    assert len(ax.get_lines()[0].get_xdata()) == GA.generations
+    assert ax.get_yscale() in ("log", "linear")
+    fig1 = plotting.plot_convergence(result.history, run=1, label="t", series=("best",))
+    ax1 = fig1.axes[0]
+    np.testing.assert_allclose(ax1.get_lines()[0].get_ydata(), result.history.best_cost[1])
+    assert not ax1.collections and _legend_texts(ax1) == ["t: best cost"]
+    with pytest.raises(ValueError, match="series"):
+        plotting.plot_convergence(result.history, series=("worst",))
+    with pytest.raises(IndexError):
+        plotting.plot_convergence(result.history, run=5)
+
+
+def test_convergence_log_scale_when_positive():
+    rec = jaxpath.ga.Records(
+        best_cost=np.array([[0.5, 0.2, 0.1]]), mean_cost=np.array([[0.9, 0.6, 0.4]]),
+        best_terms=np.zeros((1, 3, 4)), satisfied=np.zeros((1, 3, 3)),
+        feasible=np.zeros((1, 3)), best_count=np.full((1, 3), 5))
+    assert plotting.plot_convergence(rec).axes[0].get_yscale() == "log"
+    zero = jaxpath.ga.Records(**{**rec.__dict__, "best_cost": np.array([[0.5, 0.0, 0.0]])})
+    assert plotting.plot_convergence(zero).axes[0].get_yscale() == "linear"
+    with pytest.raises(TypeError):
+        plotting.plot_convergence({"best_cost": [1.0]})
+
+
+def test_best_length(result):
+    ax = plotting.plot_best_length(result.history).axes[0]
+    line = _lines(ax)[0]
+    np.testing.assert_allclose(line.get_ydata(), np.median(result.history.best_terms[..., 3], 0))
+
+
+def test_penalties(result):
+    ax = plotting.plot_penalties(result.history, run=1).axes[0]
+    lines = _lines(ax)
+    assert len(lines) == 3
+    for j, ln in enumerate(lines):
+        np.testing.assert_allclose(ln.get_ydata(), result.history.best_terms[1, :, j])
+    assert [t.split(":")[0] for t in _legend_texts(ax)] == ["f1", "f2", "f3"]
+    assert ax.get_yscale() == "symlog"
+
+
+def test_feasibility(result):
+    ax = plotting.plot_feasibility(result.history, GA).axes[0]
+    lines = _lines(ax)
+    assert len(lines) == 4 + 1  # three constraints, all three, the population line
+    assert ax.get_ylim()[1] == pytest.approx(GA.population * 1.05)
+    texts = _legend_texts(ax)
+    assert len(texts) == 4 and texts[-1].startswith("all three")
+    ax1 = plotting.plot_feasibility(result.history, 20, run=0).axes[0]
+    feas = [ln for ln in ax1.get_lines() if ln.get_label().startswith("all three")][0]
+    np.testing.assert_array_equal(feas.get_ydata(), result.history.feasible[0])
+    with pytest.raises(ValueError):
+        plotting.plot_feasibility(result.history, 0)
+
+
+def test_save_figure_atomic_png_and_closes(tmp_path, result):
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure()  # a pyplot-managed figure is released too
+    plotting.plot_penalties(result.history, ax=fig.add_subplot())
+    path = plotting.save_figure(fig, tmp_path / "sub" / "f.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not plt.fignum_exists(fig.number)
+    assert sorted(p.name for p in path.parent.iterdir()) == ["f.png"]  # no temporary left
+    fig2 = plotting.plot_best_length(result.history)
+    plotting.save_figure(fig2, tmp_path / "g.png", dpi=50)
+    assert (tmp_path / "g.png").stat().st_size > 0
