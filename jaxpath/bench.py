@@ -65,7 +65,16 @@ def machine_info() -> dict[str, Any]:
         "cpu_usable": usable,
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "load_average": _load(),
     }
+
+
+def _load() -> list[float] | None:
+    """1, 5 and 15 minute load averages (other work on the machine skews timings)."""
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
 
 
 def _version(dist: str) -> str | None:
@@ -265,6 +274,10 @@ def format_table(report: dict) -> str:
         f"{' (quick)' if report['quick'] else ''}: jax {m['jax_version']} on {m['device']} "
         f"({m['backend']}), {m['cpu_usable']}/{m['cpu_count']} CPUs, {m['platform']}",
     ]
+    if m.get("load_average"):
+        start, end = m["load_average"], report.get("load_average_end") or m["load_average"]
+        lines.append(f"load average (1 min) {start[0]:.2f} at the start, {end[0]:.2f} at the "
+                     "end: other work on the machine slows every figure")
     if "cost" in report:
         c = report["cost"]
         lines += [
@@ -316,10 +329,10 @@ def format_table(report: dict) -> str:
 
 
 def build_parser(prog: str = "bench.py") -> argparse.ArgumentParser:
-    from jaxpath.cli import ArgumentParser
+    from jaxpath.cli import ArgumentParser, _HelpFormatter
 
     p = ArgumentParser(
-        prog=prog,
+        prog=prog, formatter_class=_HelpFormatter,
         description="Benchmark the jaxpath cost (against the NumPy baseline) and the GA.",
         epilog="Full run: N = 200, 4096; λ = 1 over 80 runs and λ = 100 over 2 runs, 1000 "
                "generations (a few minutes on 2 cores). --quick: N = 200, 1024; 100 "
@@ -332,51 +345,28 @@ def build_parser(prog: str = "bench.py") -> argparse.ArgumentParser:
                         "at λ = 1, 2 at λ = 100)")
     p.add_argument("--only", choices=("cost", "ga"), help="run only one part")
     p.add_argument("--n", type=int, nargs="+", metavar="N",
-                   help="override the cost population sizes")
-    p.add_argument("--repeats", type=int, default=5,
+                   help="override the cost population sizes (default 200 4096; 200 1024 "
+                        "with --quick)")
+    p.add_argument("--repeats", type=int, default=5, metavar="INT",
                    help="timed repeats per cost figure, >= 5 (default 5)")
     p.add_argument("--min-time", type=float, default=0.2, metavar="S",
                    help="each cost repeat lasts more than this (default 0.2 s)")
-    p.add_argument("--generations", type=int, help="override the GA generations")
-    p.add_argument("--population", type=int, default=200,
+    p.add_argument("--generations", type=int, metavar="INT",
+                   help="override the GA generations (default 1000; 100 with --quick)")
+    p.add_argument("--population", type=int, default=200, metavar="INT",
                    help="GA population (default 200, the paper)")
-    p.add_argument("--runs", type=int, help="override the runs of the λ = 1 GA benchmark")
+    p.add_argument("--runs", type=int, metavar="INT",
+                   help="override the runs of the λ = 1 GA benchmark (default 80; 8 with "
+                        "--quick)")
     p.add_argument("--lambda", dest="big_lambda", type=int, default=100, metavar="L",
                    help="offspring pairs of the second GA benchmark (default 100)")
-    p.add_argument("--lambda-runs", type=int,
+    p.add_argument("--lambda-runs", type=int, metavar="INT",
                    help="override the runs of the λ = L GA benchmark (default 2)")
     return p
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "bench.py") -> int:
-    """Run the benchmarks; print the table (or ``--json``). Returns 0, or 1 if the JAX and
-    NumPy costs disagree."""
-    parser = build_parser(prog)
-    try:
-        a = parser.parse_args(argv)
-    except SystemExit as e:
-        return e.code if isinstance(e.code, int) else 0
-    for name in ("repeats", "generations", "runs", "lambda_runs", "big_lambda", "population"):
-        v = getattr(a, name)
-        if v is not None and v < 1:
-            return _fail(prog, f"--{name.replace('_', '-')} must be >= 1, got {v}")
-    if a.repeats < 5:
-        return _fail(prog, f"--repeats must be >= 5, got {a.repeats}")
-    if a.n is not None and min(a.n) < 1:
-        return _fail(prog, f"--n must be >= 1, got {a.n}")
-    if a.big_lambda >= a.population:
-        return _fail(prog, f"--lambda must be < --population={a.population}, got "
-                           f"{a.big_lambda}")
-
+def _run(a, sizes, generations, runs, lambda_runs, log) -> dict[str, Any]:
     import jaxpath
-
-    sizes = a.n or ([200, 1024] if a.quick else [200, 4096])
-    generations = a.generations or (100 if a.quick else 1000)
-    runs = a.runs or (8 if a.quick else 80)
-    lambda_runs = a.lambda_runs or 2
-
-    def log(msg: str) -> None:
-        print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
     report: dict[str, Any] = {
         "jaxpath_version": jaxpath.__version__,
@@ -396,6 +386,45 @@ def main(argv: Sequence[str] | None = None, prog: str = "bench.py") -> int:
         report["ga"] = {"terrain": setup.description, "source": list(setup.source),
                         "destination": list(setup.destination), "rows": rows}
     report["total_s"] = time.perf_counter() - t0
+    report["load_average_end"] = _load()
+    return report
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "bench.py") -> int:
+    """Run the benchmarks; print the table (or ``--json``). Returns 0, or 1 if the JAX and
+    NumPy costs disagree."""
+    parser = build_parser(prog)
+    try:
+        a = parser.parse_args(argv)
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else 0
+    for name in ("repeats", "generations", "runs", "lambda_runs", "big_lambda", "population"):
+        v = getattr(a, name)
+        if v is not None and v < 1:
+            flag = "--lambda" if name == "big_lambda" else "--" + name.replace("_", "-")
+            return _fail(prog, f"{flag} must be >= 1, got {v}")
+    if a.repeats < 5:
+        return _fail(prog, f"--repeats must be >= 5, got {a.repeats}")
+    if a.n is not None and min(a.n) < 1:
+        return _fail(prog, f"--n must be >= 1, got {a.n}")
+
+    sizes = a.n or ([200, 1024] if a.quick else [200, 4096])
+    generations = a.generations or (100 if a.quick else 1000)
+    runs = a.runs or (8 if a.quick else 80)
+    lambda_runs = a.lambda_runs or 2
+
+    def log(msg: str) -> None:
+        print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+    try:
+        from jaxpath.ga import GASettings
+
+        for lam in (1, a.big_lambda):  # check the GA settings before any timing
+            GASettings(population=a.population, generations=generations, offspring_pairs=lam)
+
+        report = _run(a, sizes, generations, runs, lambda_runs, log)
+    except ValueError as e:  # settings the library rejects (e.g. --population 3)
+        return _fail(prog, " ".join(str(e).split()))
     if a.json:
         print(json.dumps(report, indent=2))
     else:

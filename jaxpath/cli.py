@@ -14,8 +14,9 @@ settings appear automatically), and a TOML file can hold any of them::
 
 A config file has up to three tables, ``[plan]`` (the non-settings options below, with
 underscores: ``terrain_seed``, ``seeds``, ...), ``[cost]`` and ``[ga]`` (field names of the
-two dataclasses); ``"none"`` stands for ``None``. ``plan.toml`` in the output folder is such a
-file, with the values that were used.
+two dataclasses); ``"none"`` stands for ``None``; paths are relative to the current folder.
+``plan.toml`` in the output folder is such a file, with the values that were used (a terrain
+file by its absolute path).
 
 Errors in the arguments, the config file or the terrain file print one line,
 ``jaxpath: error: ...``, on stderr and exit with status 2.
@@ -82,8 +83,10 @@ class _HelpFormatter(argparse.HelpFormatter):
         super().__init__(prog, max_help_position=30, width=min(100, _terminal_width()))
 
     def _fill_text(self, text: str, width: int, indent: str) -> str:
-        return "\n\n".join(super(_HelpFormatter, self)._fill_text(par, width, indent)
-                           for par in text.split("\n\n"))
+        return "\n\n".join(
+            par if par.startswith("  ") else super(_HelpFormatter, self)._fill_text(
+                par, width, indent)
+            for par in text.split("\n\n"))
 
     def _format_args(self, action: argparse.Action, default_metavar: str) -> str:
         if action.nargs == "+" and isinstance(action.metavar, str) and " " in action.metavar:
@@ -328,7 +331,7 @@ def _plan_options() -> list[_Option]:
                 "heightmap file (.npy, .npz, .png/.jpg/.bmp, .tif/.tiff) loaded with "
                 "jaxpath.terrain.load", {"metavar": "hill|midpoint|PATH"}),
         _Option("terrain_seed", ("--terrain-seed",), _nonneg_int,
-                "seed of a generated terrain (default: the setup's, 3)", {"metavar": "INT"}),
+                "seed of a generated terrain (default: the paper setup's)", {"metavar": "INT"}),
         _Option("size", ("--size",), _positive_int,
                 "grid points per side of a generated terrain (default 128; midpoint needs "
                 "2^N or 2^N + 1). Hill radii scale with size / 128, so the landscape keeps "
@@ -669,8 +672,23 @@ def build_parser() -> ArgumentParser:
             "jaxpath.save_result), path.csv (control points), curve.csv (dense curve: u, x, "
             "y, z, ground, clearance), path3d.png, profile.png, convergence.png and plan.toml "
             "(the settings used, reusable with --config).\n\n"
-            "Defaults: the paper's terrain 2 (hill 128x128) and the library's settings, "
-            "with the setup's n_init; precedence: library < setup < --config < flags."),
+            "Defaults: the paper's terrain 2 (hill 128x128, jaxpath.experiments.PAPER_SETUPS) "
+            "and the library's settings with the setup's overrides (n_init); precedence: "
+            "library < setup < --config < flags. Endpoints given without Z fly --altitude "
+            "above the ground. Errors print one line 'jaxpath: error: ...' and exit 2."),
+        epilog=(
+            "examples:\n\n"
+            "  jaxpath plan\n"
+            "  jaxpath plan --terrain midpoint --seeds 8 --strategy threshold_insert_delete\n"
+            "  jaxpath plan --terrain dem.npz --source 10 10 --destination 300 200 250\n"
+            "  jaxpath plan --config my.toml --generations 200 --out out/my\n\n"
+            "config file (TOML; keys are the options above with underscores, 'none' for "
+            "None):\n\n"
+            "  [plan]\n  terrain = \"hill\"\n  size = 128\n  seeds = 8\n"
+            "  source = [2, 2]        # Z: --altitude above the ground\n\n"
+            "  [cost]\n  d_min = 5.0\n  d_max = 30.0\n\n"
+            "  [ga]\n  population = 200\n  strategy = \"update\"\n  mutation_rate = "
+            "\"none\""),
     )
     _add_plan_arguments(plan, fields)
     rep = sub.add_parser(
@@ -755,7 +773,7 @@ def _curve_table(terrain, points, count, cs, samples: int):
 
 def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
                  ) -> tuple[list[Path], str | None]:
-    """The three figures; returns the paths written and a warning if plotting is missing."""
+    """The three figures; returns the paths written and a warning naming any that failed."""
     try:
         from jaxpath import plotting
     except ImportError as e:
@@ -763,19 +781,31 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
 
     seed = int(result.seeds[best])
     cs = result.cost_settings
-    fig = plotting.plot_path_3d(terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"])
-    written = [plotting.save_figure(fig, out / "path3d.png")]
-    fig = plotting.plot_plan_profile(terrain, ctrl, cs, title=f"{title}: best path, seed {seed}")
-    written.append(plotting.save_figure(fig, out / "profile.png"))
     runs = int(result.seeds.size)
-    fig = plotting.plot_convergence(
-        result.history, run=best, label=f"seed {seed}",
-        title=f"cost per generation ({cs.normalisation} normalisation)")
-    if runs > 1:
-        plotting.plot_convergence(result.history, ax=fig.axes[0], run=None,
-                                  label="all runs", series=("best",))
-    written.append(plotting.save_figure(fig, out / "convergence.png"))
-    return written, None
+
+    def convergence():
+        fig = plotting.plot_convergence(
+            result.history, run=best, label=f"seed {seed}",
+            title=f"cost per generation ({cs.normalisation} normalisation)")
+        if runs > 1:
+            plotting.plot_convergence(result.history, ax=fig.axes[0], run=None,
+                                      label="all runs", series=("best",))
+        return fig
+
+    figures = {
+        "path3d.png": lambda: plotting.plot_path_3d(
+            terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"]),
+        "profile.png": lambda: plotting.plot_plan_profile(
+            terrain, ctrl, cs, title=f"{title}: best path, seed {seed}"),
+        "convergence.png": convergence,
+    }
+    written, failed = [], []
+    for name, make in figures.items():
+        try:
+            written.append(plotting.save_figure(make(), out / name))
+        except Exception as e:  # a figure must not lose the results already written
+            failed.append(f"{name} ({type(e).__name__}: {e})")
+    return written, (f"plots not written: {'; '.join(failed)}" if failed else None)
 
 
 def _yes(b) -> str:
@@ -825,9 +855,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     chunk = _choose_chunk(gs.generations, plan["chunk"], plan["progress"])
     out = Path(plan["out"])
 
+    is_file = plan["terrain"] not in ("hill", "midpoint")
     effective = {
         "plan": {
-            "terrain": plan["terrain"],
+            "terrain": str(Path(plan["terrain"]).resolve()) if is_file else plan["terrain"],
             **({k: plan[k] for k in ("terrain_seed", "size", "height_range") if plan[k]
                 is not None}),
             **({k: plan[k] for k in ("spacing", "height_scale") if plan[k] is not None}),
@@ -918,12 +949,9 @@ def _reproduce(ns: argparse.Namespace) -> int:
         from jaxpath import experiments
     except ImportError as e:
         raise CLIError(f"jaxpath.experiments is not available ({e})") from None
-    out = experiments.reproduce(Path(ns.out), quick=ns.quick, progress=ns.progress)
-    if out is not None:
-        print(f"wrote {out}" if isinstance(out, (str, os.PathLike)) else
-              f"reproduced into {ns.out}")
-    else:
-        print(f"reproduced into {ns.out}")
+    written = experiments.reproduce(Path(ns.out), quick=ns.quick, progress=ns.progress)
+    count = f"{len(written)} files" if isinstance(written, (dict, list, tuple)) else "files"
+    print(f"reproduce{' (quick)' if ns.quick else ''}: wrote {count} to {ns.out}/")
     return 0
 
 

@@ -246,11 +246,12 @@ def init(
     """The initial population (traceable): ``n_init`` control points per path, interior
     x and y uniform over the terrain, z uniform in the feasible band; padding repeats the
     destination."""
-    k_pop, k_xy, k_z, key = jax.random.split(key, 4)
+    k_xy, k_z, key = jax.random.split(key, 3)
     lo, hi = box(terrain, cs)
     p, n_max, n = gs.population, cs.max_points, gs.n_init
     xy = jax.random.uniform(k_xy, (p, n_max, 2), minval=lo[:2], maxval=hi[:2])
-    z = ops.band_z(k_z, terrain, xy[..., 0], xy[..., 1], cs.d_min, cs.d_max)
+    u_z = jax.random.uniform(k_z, xy.shape[:-1])
+    z = ops.band_z(u_z, terrain, xy[..., 0], xy[..., 1], cs.d_min, cs.d_max)
     pts = jnp.concatenate([xy, jnp.clip(z, lo[2], hi[2])[..., None]], axis=-1)
     k = jnp.arange(n_max)[None, :, None]
     pts = jnp.where(k == 0, source, jnp.where(k >= n - 1, destination, pts))
@@ -272,39 +273,41 @@ def init(
     )
 
 
-def _choose_ops(key, counts, strategy, rate, threshold):
-    """Mutation operator per child, by strategy (traced) and rate."""
-    k_rate, k_two, k_three = jax.random.split(key, 3)
-    m = counts.shape[0]
-    mutate = jax.random.uniform(k_rate, (m,)) < rate
-    ins_del = jnp.where(jax.random.bernoulli(k_two, 0.5, (m,)), ops.OP_INSERT, ops.OP_DELETE)
-    coin = jax.random.randint(k_three, (m,), 0, 3)
+def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold):
+    """Mutation operator per child, by strategy (traced) and rate, from two uniforms each."""
+    ins_del = jnp.where(u_op < 0.5, ops.OP_INSERT, ops.OP_DELETE)
+    three = jnp.asarray([ops.OP_UPDATE, ops.OP_INSERT, ops.OP_DELETE])[
+        jnp.minimum((u_op * 3).astype(jnp.int32), 2)
+    ]
     op = jnp.select(
         [strategy == 0, strategy == 1, strategy == 2],
         [
-            jnp.full((m,), ops.OP_UPDATE),
+            jnp.full(counts.shape, ops.OP_UPDATE),
             ins_del,
             jnp.where(counts <= threshold, ops.OP_INSERT, ops.OP_DELETE),
         ],
-        jnp.asarray([ops.OP_UPDATE, ops.OP_INSERT, ops.OP_DELETE])[coin],
+        three,
     )
-    return jnp.where(mutate, op, ops.OP_NONE)
+    return jnp.where(u_rate < rate, op, ops.OP_NONE)
 
 
 def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     """One generation. Returns ``(new_state, records of this generation)``."""
-    lam = gs.offspring_pairs
-    key, k_sel, k_cx, k_cxr, k_op, k_mut = jax.random.split(state.key, 6)
+    lam, k = gs.offspring_pairs, gs.tournament
+    # All of a generation's randomness in two draws (see jaxpath.operators).
+    key, k_pair, k_child = jax.random.split(state.key, 3)
+    u_pair = jax.random.uniform(k_pair, (lam, 2 * k + 2))
+    u_child = jax.random.uniform(k_child, (2 * lam, 2 + ops.MUTATION_UNIFORMS))
     lo, hi = box(terrain, cs)
 
     # Selection and crossover of λ pairs.
-    parents = ops.tournament(k_sel, state.rank, gs.tournament, 2 * lam)
-    a, b = parents[:lam], parents[lam:]
+    a = ops.tournament(u_pair[:, :k], state.rank)
+    b = ops.tournament(u_pair[:, k : 2 * k], state.rank)
     c1, n1, c2, n2 = jax.vmap(ops.crossover, in_axes=(0, 0, 0, 0, 0, None))(
-        jax.random.split(k_cx, lam), state.points[a], state.counts[a], state.points[b],
+        u_pair[:, 2 * k], state.points[a], state.counts[a], state.points[b],
         state.counts[b], cs.min_points,
     )
-    cross = jax.random.uniform(k_cxr, (lam,)) < gs.crossover_rate
+    cross = u_pair[:, 2 * k + 1] < gs.crossover_rate
     c1 = jnp.where(cross[:, None, None], c1, state.points[a])
     n1 = jnp.where(cross, n1, state.counts[a])
     c2 = jnp.where(cross[:, None, None], c2, state.points[b])
@@ -315,17 +318,18 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     # Knowledge-based mutation, driven by each child's own per-sample costs.
     ev = evaluate_population(terrain, kids, kn, cs)
     threshold = gs.n_init if gs.threshold is None else gs.threshold
-    op = _choose_ops(k_op, kn, state.strategy, gs.mutation_rates()[state.strategy], threshold)
+    op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
+                     gs.mutation_rates()[state.strategy], threshold)
     factor = gs.schedule()(state.generation)
     extent = jnp.max(hi[:2] - lo[:2])
     segs = jnp.asarray(spline.segment_table(cs.min_points, cs.max_points, cs.samples))
     kids, kn = jax.vmap(
-        lambda k, p, n, q, c, sg, o: ops.mutate(
-            k, terrain, p, n, q, c, sg, o, step=gs.update_step * factor,
+        lambda u, p, n, q, c, sg, o: ops.mutate(
+            u, terrain, p, n, q, c, sg, o, step=gs.update_step * factor,
             noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
             lower=lo, upper=hi, min_points=cs.min_points,
         )
-    )(jax.random.split(k_mut, 2 * lam), kids, kn, ev.sample_cost, ev.curve,
+    )(u_child[:, 2:], kids, kn, ev.sample_cost, ev.curve,
       segs[kn - cs.min_points], op)
 
     _, kterms, kflags = _score(terrain, kids, kn, cs)

@@ -3,6 +3,10 @@
 Every operator is pure, branch-free (``jnp.where`` on masks, gathers with clipped indices) and
 never reads padding rows: rows ``>= count`` may hold anything finite. Indices follow SPEC:
 row 0 is the source and row ``count - 1`` the destination; neither is ever moved.
+
+Randomness comes in as uniforms in [0, 1) drawn by the caller (one draw per generation for the
+whole batch): a PRNG call per operator would expand into its own threefry block in the
+compiled program and multiply the compile time.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ __all__ = [
     "OP_INSERT",
     "OP_NONE",
     "OP_UPDATE",
+    "MUTATION_UNIFORMS",
     "band_z",
     "crossover",
     "delete_point",
@@ -29,9 +34,11 @@ __all__ = [
 OP_NONE, OP_UPDATE, OP_INSERT, OP_DELETE = 0, 1, 2, 3
 
 
-def tournament(key: jax.Array, cost: jax.Array, size: int, num: int) -> jax.Array:
-    """``num`` tournament winners ``(num,)`` int32: the lowest cost of ``size`` uniform draws."""
-    entrants = jax.random.randint(key, (num, size), 0, cost.shape[0])
+def tournament(u: jax.Array, cost: jax.Array) -> jax.Array:
+    """Tournament winners ``(num,)``: for each row of uniforms ``u`` ``(num, size)``, the
+    lowest-cost of ``size`` entrants drawn uniformly (with replacement) from the population."""
+    n = cost.shape[0]
+    entrants = jnp.minimum((u * n).astype(jnp.int32), n - 1)
     return jnp.take_along_axis(entrants, jnp.argmin(cost[entrants], axis=1)[:, None], 1)[:, 0]
 
 
@@ -41,7 +48,7 @@ def _shift_rows(points: jax.Array, src: jax.Array) -> jax.Array:
 
 
 def crossover(
-    key: jax.Array,
+    u: jax.Array,
     a: jax.Array,
     na: jax.Array,
     b: jax.Array,
@@ -68,7 +75,7 @@ def crossover(
         (i >= 1) & (i <= na - 1) & (j >= 1) & (j <= nb - 1)
         & (n1 >= min_points) & (n1 <= n_max) & (n2 >= min_points) & (n2 <= n_max)
     )
-    flat = jax.random.categorical(key, jnp.where(ok, 0.0, -jnp.inf).ravel())
+    flat = _pick(u, ok.ravel())
     ci, cj = flat // n_max, flat % n_max
     k = jnp.arange(n_max)
     child1 = jnp.where((k < ci)[:, None], a, _shift_rows(b, k - ci + cj))
@@ -107,30 +114,39 @@ def update_point(points: jax.Array, index: jax.Array, new: jax.Array) -> jax.Arr
 
 
 def band_z(
-    key: jax.Array, terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, d_max: float
+    u: jax.Array, terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, d_max: float
 ) -> jax.Array:
-    """z uniform in the feasible band ``[h + d_min, h + d_max]`` above ``(x, y)``.
+    """z uniform in the feasible band ``[h + d_min, h + d_max]`` above ``(x, y)``, from
+    uniforms ``u`` of the shape of ``x``.
 
     The same distribution as the paper's re-draw-until-feasible, without the loop.
     """
-    h = height_at(terrain, x, y)
-    return h + jax.random.uniform(key, jnp.shape(x), minval=d_min, maxval=d_max)
+    return height_at(terrain, x, y) + d_min + u * (d_max - d_min)
 
 
-def worst_index(key: jax.Array, cost: jax.Array) -> jax.Array:
-    """``argmax`` of ``cost`` with ties broken uniformly at random (``-inf`` never wins
-    unless every entry is ``-inf``).
+def _pick(u: jax.Array, allowed: jax.Array) -> jax.Array:
+    """Uniform choice among the ``True`` entries of ``allowed`` by one uniform ``u``
+    (inverse CDF; the first entry when none is allowed)."""
+    cdf = jnp.cumsum(allowed.astype(jnp.int32))
+    target = jnp.minimum((u * cdf[-1]).astype(jnp.int32), cdf[-1] - 1)
+    return jnp.argmax(cdf > target)
+
+
+def worst_index(u: jax.Array, cost: jax.Array) -> jax.Array:
+    """``argmax`` of ``cost`` with ties broken uniformly at random by the uniform ``u``
+    (``-inf`` never wins unless every entry is ``-inf``).
 
     Ties matter: a feasible path has all-zero segment costs, and a fixed tie-break would
     always pick the first point.
     """
-    top = jnp.max(cost)
-    tied = cost >= top
-    return jax.random.categorical(key, jnp.where(tied, 0.0, -jnp.inf))
+    return _pick(u, cost >= jnp.max(cost))
+
+
+MUTATION_UNIFORMS = 7  # worst point, worst segment, worst sample, 2 x ε, 2 x z
 
 
 def mutate(
-    key: jax.Array,
+    u: jax.Array,
     terrain: Terrain,
     points: jax.Array,
     count: jax.Array,
@@ -150,6 +166,7 @@ def mutate(
     """The paper's knowledge-based mutations, one chromosome, ``op`` chosen per call.
 
     Args:
+      u: ``(MUTATION_UNIFORMS,)`` uniforms in [0, 1).
       sample_cost: ``(S,)`` hard-constraint cost per curve sample (length excluded).
       curve: ``(S, 3)`` the chromosome's curve samples.
       segments: ``(S,)`` segment index of each sample (for this ``count``).
@@ -162,8 +179,8 @@ def mutate(
     Returns:
       ``(points, count)``.
     """
-    k_seg, k_pt, k_eps, k_z, k_smp = jax.random.split(key, 5)
     n_max = points.shape[0]
+    u_pt, u_seg, u_smp, u_eps, u_z1, u_z2 = u[0], u[1], u[2], u[3:5], u[5], u[6]
     seg_ids = jnp.arange(n_max - 1)
     seg_cost = jnp.sum(jnp.where(segments[:, None] == seg_ids, sample_cost[:, None], 0.0), 0)
     seg_cost = jnp.where(seg_ids <= count - 2, seg_cost, -jnp.inf)
@@ -171,22 +188,21 @@ def mutate(
     left = jnp.concatenate([jnp.zeros(1), seg_cost])[:n_max]
     right = jnp.concatenate([seg_cost, jnp.zeros(1)])
     interior = (k >= 1) & (k <= count - 2)
-    worst_pt = worst_index(k_pt, jnp.where(interior, left + right, -jnp.inf))
+    worst_pt = worst_index(u_pt, jnp.where(interior, left + right, -jnp.inf))
 
     # Update (eqs. 15-16): move along the neighbours' difference plus noise, z in the band.
     delta = points[worst_pt + 1, :2] - points[worst_pt - 1, :2]
-    eps = jax.random.uniform(k_eps, (2,), minval=-1.0, maxval=1.0) * noise
+    eps = (2.0 * u_eps - 1.0) * noise
     xy = jnp.clip(points[worst_pt, :2] + step * delta + eps, lower[:2], upper[:2])
-    k_z1, k_z2 = jax.random.split(k_z)
-    z = jnp.clip(band_z(k_z1, terrain, xy[0], xy[1], d_min, d_max), lower[2], upper[2])
+    z = jnp.clip(band_z(u_z1, terrain, xy[0], xy[1], d_min, d_max), lower[2], upper[2])
     updated = update_point(points, worst_pt, jnp.concatenate([xy, z[None]]))
 
     # Insertion at the worst segment's worst sample.
-    worst_seg = worst_index(k_seg, seg_cost)
+    worst_seg = worst_index(u_seg, seg_cost)
     in_seg = segments == worst_seg
-    s_star = worst_index(k_smp, jnp.where(in_seg, sample_cost, -jnp.inf))
+    s_star = worst_index(u_smp, jnp.where(in_seg, sample_cost, -jnp.inf))
     sxy = jnp.clip(curve[s_star, :2], lower[:2], upper[:2])
-    sz = jnp.clip(band_z(k_z2, terrain, sxy[0], sxy[1], d_min, d_max), lower[2], upper[2])
+    sz = jnp.clip(band_z(u_z2, terrain, sxy[0], sxy[1], d_min, d_max), lower[2], upper[2])
     inserted, n_ins = insert_point(points, count, worst_seg, jnp.concatenate([sxy, sz[None]]))
 
     deleted, n_del = delete_point(points, count, worst_pt, min_points)

@@ -29,10 +29,14 @@ _crossover = jax.jit(jax.vmap(ops.crossover, in_axes=(0, None, None, None, None,
                      static_argnums=5)
 
 
+def uniforms(seed: int, shape) -> jax.Array:
+    return jax.random.uniform(jax.random.PRNGKey(seed), shape)
+
+
 @pytest.mark.parametrize("na,nb", [(4, 4), (4, 8), (8, 8), (5, 7)])
 def test_crossover_children_are_a_valid_one_point_recombination(na, nb):
     a, b = chromosome(na, pad=-1e6, seed=1), chromosome(nb, pad=1e6, seed=2)
-    keys = jax.random.split(jax.random.PRNGKey(0), 200)
+    keys = uniforms(0, (200,))
     c1, n1, c2, n2 = (np.asarray(x) for x in _crossover(keys, a, na, b, nb, N_MIN))
     cuts = set()
     for k in range(len(keys)):
@@ -66,9 +70,9 @@ def _curve(p: np.ndarray, n: int) -> np.ndarray:
     return spline.basis_matrix(n, S) @ p[:n].astype(np.float64)
 
 
-def _mutate(key, p, n, q, op, step=0.5, noise=1.0):
+def _mutate(seed, p, n, q, op, step=0.5, noise=1.0):
     return ops.mutate(
-        key, FLAT, jnp.asarray(p), jnp.int32(n), jnp.asarray(q, jnp.float32),
+        uniforms(seed, (ops.MUTATION_UNIFORMS,)), FLAT, jnp.asarray(p), jnp.int32(n), jnp.asarray(q, jnp.float32),
         jnp.asarray(_curve(p, n), jnp.float32), jnp.asarray(_segment_rows(n)), jnp.int32(op),
         step=jnp.float32(step), noise=jnp.float32(noise), d_min=D_MIN, d_max=D_MAX,
         lower=LO, upper=HI, min_points=N_MIN,
@@ -87,7 +91,7 @@ def test_insertion_adds_one_point_inside_the_worst_segment_at_its_worst_sample()
     q[s_star] = 0.5
     q[np.nonzero(seg == 4)[0][0]] = 0.3  # a single bad sample elsewhere: segment sum lower
     assert q[seg == worst_seg].sum() > q[seg == 4].sum()
-    out, m = (np.asarray(x) for x in _mutate(jax.random.PRNGKey(3), p, n, q, ops.OP_INSERT))
+    out, m = (np.asarray(x) for x in _mutate(3, p, n, q, ops.OP_INSERT))
     assert m == n + 1
     np.testing.assert_array_equal(out[: worst_seg + 1], p[: worst_seg + 1])
     np.testing.assert_array_equal(out[worst_seg + 2 : m], p[worst_seg + 1 : n])
@@ -98,7 +102,7 @@ def test_insertion_adds_one_point_inside_the_worst_segment_at_its_worst_sample()
 
 def test_insertion_is_a_no_op_when_full():
     p = chromosome(N_MAX)
-    out, m = _mutate(jax.random.PRNGKey(0), p, N_MAX, np.ones(S), ops.OP_INSERT)
+    out, m = _mutate(0, p, N_MAX, np.ones(S), ops.OP_INSERT)
     assert int(m) == N_MAX
     np.testing.assert_array_equal(np.asarray(out), p)
 
@@ -108,7 +112,7 @@ def test_deletion_removes_the_worst_interior_point():
     p = chromosome(n, pad=-3e5)
     seg = _segment_rows(n)
     q = np.where((seg == 2) | (seg == 3), 0.2, 0.01)  # point 3 owns segments 2 and 3
-    out, m = (np.asarray(x) for x in _mutate(jax.random.PRNGKey(1), p, n, q, ops.OP_DELETE))
+    out, m = (np.asarray(x) for x in _mutate(1, p, n, q, ops.OP_DELETE))
     assert m == n - 1
     np.testing.assert_array_equal(out[:m], np.delete(p[:n], 3, axis=0))
 
@@ -117,11 +121,11 @@ def test_deletion_never_goes_below_min_points_and_never_removes_an_end():
     p = chromosome(N_MIN)
     q = np.zeros(S)
     q[0] = q[-1] = 5.0  # the ends' segments are the worst: still an interior point goes
-    out, m = _mutate(jax.random.PRNGKey(0), p, N_MIN, q, ops.OP_DELETE)
+    out, m = _mutate(0, p, N_MIN, q, ops.OP_DELETE)
     assert int(m) == N_MIN
     np.testing.assert_array_equal(np.asarray(out), p)
     p5 = chromosome(5)
-    out, m = (np.asarray(x) for x in _mutate(jax.random.PRNGKey(0), p5, 5, q, ops.OP_DELETE))
+    out, m = (np.asarray(x) for x in _mutate(0, p5, 5, q, ops.OP_DELETE))
     assert m == 4
     np.testing.assert_array_equal(out[0], p5[0])
     np.testing.assert_array_equal(out[3], p5[4])
@@ -134,7 +138,7 @@ def test_update_moves_only_the_worst_point_by_eqs_15_16_and_puts_z_in_the_band()
     q = np.where((seg == 1) | (seg == 2), 0.3, 0.0)  # point 2
     step, noise = 0.25, 0.5
     for k in range(20):
-        out, m = (np.asarray(x) for x in _mutate(jax.random.PRNGKey(k), p, n, q,
+        out, m = (np.asarray(x) for x in _mutate(k, p, n, q,
                                                   ops.OP_UPDATE, step, noise))
         assert m == n
         keep = np.arange(N_MAX) != 2
@@ -149,30 +153,30 @@ def test_no_op_and_padding_never_read():
     n = 5
     q = np.linspace(0, 1, S)
     for op in (ops.OP_NONE, ops.OP_UPDATE, ops.OP_INSERT, ops.OP_DELETE):
-        a = _mutate(jax.random.PRNGKey(7), chromosome(n, pad=0.0), n, q, op)
-        b = _mutate(jax.random.PRNGKey(7), chromosome(n, pad=-8e6), n, q, op)
+        a = _mutate(7, chromosome(n, pad=0.0), n, q, op)
+        b = _mutate(7, chromosome(n, pad=-8e6), n, q, op)
         m = int(a[1])
         assert m == int(b[1])
         np.testing.assert_array_equal(np.asarray(a[0])[:m], np.asarray(b[0])[:m])
-    out, m = _mutate(jax.random.PRNGKey(7), chromosome(n), n, q, ops.OP_NONE)
+    out, m = _mutate(7, chromosome(n), n, q, ops.OP_NONE)
     np.testing.assert_array_equal(np.asarray(out), chromosome(n))
 
 
 def test_tournament_picks_the_best_entrant():
     cost = jnp.array([5.0, 1.0, 3.0, 0.5, 4.0])
     # Size = population with many draws: nearly always the global best appears and wins.
-    w = np.asarray(ops.tournament(jax.random.PRNGKey(0), cost, 40, 50))
+    w = np.asarray(ops.tournament(uniforms(0, (50, 40)), cost))
     assert (w == 3).all()
     # Size 1 is uniform selection: every index appears.
-    w1 = np.asarray(ops.tournament(jax.random.PRNGKey(1), cost, 1, 500))
+    w1 = np.asarray(ops.tournament(uniforms(1, (500, 1)), cost))
     assert set(w1.tolist()) == set(range(5))
     # Size 2: the worst individual can never win (it loses to anyone but itself).
-    w2 = np.asarray(ops.tournament(jax.random.PRNGKey(2), cost, 2, 2000))
+    w2 = np.asarray(ops.tournament(uniforms(2, (2000, 2)), cost))
     frac_worst = (w2 == 0).mean()
     assert frac_worst == pytest.approx(1 / 25, abs=0.02)  # only when drawn twice
 
 
 def test_worst_index_breaks_ties_at_random():
     cost = jnp.array([0.0, 0.0, -jnp.inf, 0.0])
-    picks = {int(ops.worst_index(jax.random.PRNGKey(k), cost)) for k in range(40)}
+    picks = {int(ops.worst_index(u, cost)) for u in np.linspace(0, 0.999, 40)}
     assert picks == {0, 1, 3}
