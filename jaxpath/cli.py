@@ -877,6 +877,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
 
     import jaxpath
 
+    try:  # before the run, not after it
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise CLIError(f"cannot create the output folder {out}: {e.strerror or e}") from None
     if plan["progress"]:
         print(f"planning on {setup.description}: {seeds.size} run(s) x {gs.generations} "
               f"generations, population {gs.population}, strategy {gs.strategy} "

@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpath import spline
-from jaxpath.terrain import Terrain, grid_coords, height_at
+from jaxpath.terrain import Terrain, grid_coords
 
 __all__ = [
     "CostSettings",
@@ -273,33 +273,38 @@ def _sample_curve(points: jax.Array, counts: jax.Array, settings: CostSettings) 
                         settings.samples)
 
 
-def _angle_penalty(c: jax.Array, min_angle: float, stop_turns: bool) -> jax.Array:
+def _angle_penalty(
+    x: jax.Array, y: jax.Array, z: jax.Array, scale2: jax.Array, min_angle: float,
+    stop_turns: bool,
+) -> jax.Array:
     """``max(0, (Θ - θ_s) / Θ)`` at the interior samples, zero at both ends: ``(N, S)``.
 
-    A step no longer than ``1e-5`` of the path's extent counts as zero length: in float32
-    "coincident" samples differ by rounding noise, whose angles mean nothing. SPEC's rule
-    (``stop_turns=False``) gives a sample next to a zero-length step θ = π. With
-    ``stop_turns=True`` a run of coincident samples is one stop, and its first sample gets
-    the angle between the direction arriving at the stop and the direction leaving it, so
-    repeated control points cannot hide a sharp turn.
+    ``x, y, z`` are the curve's ``(N, S)`` coordinate planes and ``scale2`` ``(N, 1)`` the
+    squared extent of each path's control points. A step no longer than ``1e-5`` of that
+    extent counts as zero length: in float32 "coincident" samples differ by rounding noise,
+    whose angles mean nothing. SPEC's rule (``stop_turns=False``) gives a sample next to a
+    zero-length step θ = π. With ``stop_turns=True`` a run of coincident samples is one stop,
+    and its first sample gets the angle between the direction arriving at the stop and the
+    direction leaving it, so repeated control points cannot hide a sharp turn.
     """
-    v = c[:, 1:] - c[:, :-1]  # (N, S - 1, 3) steps
-    vv = jnp.sum(v * v, axis=-1)
-    extent = jnp.max(jnp.sum((c - c[:, :1]) ** 2, axis=-1), axis=1, keepdims=True)
-    moving = vv > 1e-10 * extent  # |step| > 1e-5 * extent
-    a = -v[:, :-1]  # arriving step, seen from sample s = 1 .. S - 2
+    vx, vy, vz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
+    vv = vx * vx + vy * vy + vz * vz  # (N, S - 1) squared step lengths
+    moving = vv > 1e-10 * scale2  # |step| > 1e-5 * extent
+    bx, by, bz, bb = vx[:, 1:], vy[:, 1:], vz[:, 1:], vv[:, 1:]  # leaving step
     if stop_turns:
-        steps = jnp.arange(v.shape[1])
-        big = v.shape[1]
+        steps = jnp.arange(vv.shape[1])
+        big = vv.shape[1]
         nxt = jax.lax.cummin(jnp.where(moving, steps, big), axis=1, reverse=True)[:, 1:]
-        b = jnp.take_along_axis(v, jnp.minimum(nxt, big - 1)[..., None], axis=1)
+        stopped = nxt != steps[None, 1:]  # leave by the next moving step instead
+        far = jnp.minimum(nxt, big - 1)
+        bx, by, bz = (jnp.where(stopped, jnp.take_along_axis(v, far, axis=1), w)
+                      for v, w in ((vx, bx), (vy, by), (vz, bz)))
+        bb = bx * bx + by * by + bz * bz
         degenerate = ~moving[:, :-1] | (nxt >= big)
     else:
-        b = v[:, 1:]
         degenerate = ~moving[:, :-1] | ~moving[:, 1:]
-    aa = jnp.sum(a * a, axis=-1)
-    bb = jnp.sum(b * b, axis=-1)
-    cos = jnp.sum(a * b, axis=-1) * jax.lax.rsqrt(jnp.where(degenerate, 1.0, aa * bb))
+    dot = -(vx[:, :-1] * bx + vy[:, :-1] * by + vz[:, :-1] * bz)
+    cos = dot * jax.lax.rsqrt(jnp.where(degenerate, 1.0, vv[:, :-1] * bb))
     theta = jnp.where(degenerate, jnp.pi, arccos(cos))
     pen = jnp.maximum(0.0, (min_angle - theta) / min_angle)
     zero = jnp.zeros_like(pen[:, :1])
@@ -320,39 +325,61 @@ def arccos(x: jax.Array) -> jax.Array:
     return jnp.where(x < 0, jnp.pi - r, r)
 
 
-def _clearance_penalty(terrain: Terrain, c: jax.Array, d_min: float, r: int) -> jax.Array:
-    """f21 per sample: ``max_k max(0, (d_min - |c_s - t_k|) / d_min)``, shape ``(N, S)``."""
+def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
+    """Bilinear ground height under ``(x, y)`` and the f21 penalty of points at ``z``.
+
+    Returns ``(h, clearance)`` where ``clearance(z)`` is
+    ``max_k max(0, (d_min - |c - t_k|) / d_min)`` over the grid points ``t_k`` within ``r``
+    cells (Chebyshev, clipped to the grid) of the grid point nearest ``(x, y)``, computed as
+    one square root of the smallest squared distance.
+    """
     h = terrain.heights
     ny, nx = h.shape
-    fx, fy = grid_coords(terrain, c[..., 0], c[..., 1])
+    flat = h.reshape(-1)
+    fx, fy = grid_coords(terrain, x, y)
+    ix = jnp.clip(jnp.floor(fx), 0, nx - 2).astype(jnp.int32)
+    iy = jnp.clip(jnp.floor(fy), 0, ny - 2).astype(jnp.int32)
+    tx, ty = fx - ix, fy - iy
+    base = iy * nx + ix
+    h00, h01 = flat[base], flat[base + 1]
+    h10, h11 = flat[base + nx], flat[base + nx + 1]
+    ground = (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
     cx = jnp.round(fx).astype(jnp.int32)
     cy = jnp.round(fy).astype(jnp.int32)
-    off = jnp.arange(-r, r + 1, dtype=jnp.int32)
-    jx = jnp.clip(cx[..., None, None] + off[None, :], 0, nx - 1)  # (N, S, 1, K)
-    jy = jnp.clip(cy[..., None, None] + off[:, None], 0, ny - 1)  # (N, S, K, 1)
-    gx = terrain.origin[0] + jx * terrain.spacing[0]
-    gy = terrain.origin[1] + jy * terrain.spacing[1]
-    gz = h[jy, jx]
-    dist = jnp.sqrt(
-        (c[..., 0, None, None] - gx) ** 2
-        + (c[..., 1, None, None] - gy) ** 2
-        + (c[..., 2, None, None] - gz) ** 2
-    )
-    pen = jnp.maximum(0.0, (d_min - dist) / d_min)
-    return jnp.max(pen, axis=(-2, -1))
+
+    def clearance(z: jax.Array) -> jax.Array:
+        best = None
+        for a in range(-r, r + 1):  # (2r + 1)^2 neighbours, unrolled: r is static
+            jy = jnp.clip(cy + a, 0, ny - 1)
+            dy2 = (y - (terrain.origin[1] + jy * terrain.spacing[1])) ** 2
+            for b in range(-r, r + 1):
+                jx = jnp.clip(cx + b, 0, nx - 1)
+                dx2 = (x - (terrain.origin[0] + jx * terrain.spacing[0])) ** 2
+                d2 = dx2 + dy2 + (z - flat[jy * nx + jx]) ** 2
+                best = d2 if best is None else jnp.minimum(best, d2)
+        return jnp.maximum(0.0, (d_min - jnp.sqrt(best)) / d_min)
+
+    return ground, clearance
 
 
 def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings):
     """Per-sample penalties and the raw per-path terms (traceable)."""
-    c = spline.curve(points, counts, s.min_points, s.max_points, s.samples)
-    d = c[..., 2] - height_at(terrain, c[..., 0], c[..., 1])
-    p1 = (d <= 0).astype(jnp.float32)
+    c = jax.lax.optimization_barrier(
+        spline.curve_xyz(points, counts, s.min_points, s.max_points, s.samples))
+    x, y, z = c[0], c[1], c[2]
     d_min, d_max = s.d_min + s.margin, s.d_max - s.margin
-    p21 = _clearance_penalty(terrain, c, d_min, s.neighbourhood)
+    ground, clearance = _ground(terrain, x, y, d_min, s.neighbourhood)
+    d = z - ground
+    p1 = (d <= 0).astype(jnp.float32)
+    p21 = clearance(z)
     p22 = jnp.maximum(0.0, (d - d_max) / d_max)
-    p3 = _angle_penalty(c, math.radians(s.min_angle_deg), s.stop_turns)
-    f4 = jnp.sum(jnp.linalg.norm(c[:, 1:] - c[:, :-1], axis=-1), axis=1)
-    return c, p1, p21, p22, p3, f4
+    valid = (jnp.arange(s.max_points) < counts[:, None])[..., None]
+    scale2 = jnp.max(jnp.sum(jnp.where(valid, points - points[:, :1], 0.0) ** 2, axis=-1),
+                     axis=1, keepdims=True)
+    p3 = _angle_penalty(x, y, z, scale2, math.radians(s.min_angle_deg), s.stop_turns)
+    dx, dy, dz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
+    f4 = jnp.sum(jnp.sqrt(dx * dx + dy * dy + dz * dz), axis=1)
+    return jnp.moveaxis(c, 0, -1), p1, p21, p22, p3, f4
 
 
 def _bounds(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings):

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpath import ga
-from jaxpath.cost import CostSettings, check_population, evaluate_population
+from jaxpath.cost import CostSettings, check_population, evaluate, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
 from jaxpath.terrain import Terrain, height_at
 
@@ -117,7 +117,7 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
     x0, x1, y0, y1 = single.extent
     if not (x0 <= arr[0] <= x1 and y0 <= arr[1] <= y1):
         raise ValueError(
-            f"{name}={tuple(arr)} lies outside the terrain (x in [{x0}, {x1}], y in [{y0}, {y1}])"
+            f"{name}={tuple(arr.tolist())} lies outside the terrain (x in [{x0}, {x1}], y in [{y0}, {y1}])"
         )
     if terrain.heights.ndim == 3:
         ground = jax.vmap(height_at, in_axes=(0, None, None))(terrain, arr[0], arr[1])
@@ -125,7 +125,7 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
         ground = height_at(terrain, arr[0], arr[1])
     top = float(jnp.max(ground))
     if arr[2] <= top:
-        raise ValueError(f"{name}={tuple(arr)} is not above the ground (height {top:.3f} there)")
+        raise ValueError(f"{name}={tuple(arr.tolist())} is not above the ground (height {top:.3f} there)")
     return arr.astype(np.float32)
 
 
@@ -135,7 +135,7 @@ def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
     probe = cs.replace(samples=3, min_points=4, max_points=4, margin=0.0)
     pts = np.stack([np.repeat(src[None], 4, 0), np.repeat(dst[None], 4, 0)])
     t = _first(terrain)
-    ev = evaluate_population(t, jnp.asarray(pts), jnp.full((2,), 4, jnp.int32), probe)
+    ev = evaluate(t, pts, np.full((2,), 4, np.int32), probe)
     for name, f2, p in zip(("source", "destination"), np.asarray(ev.f2), (src, dst),
                            strict=True):
         if f2 > 0:

@@ -130,33 +130,41 @@ def local_table(min_points: int, max_points: int, samples: int) -> tuple[np.ndar
     return first, weights
 
 
-def curve(
+def curve_xyz(
     points: jax.Array, counts: jax.Array, min_points: int, max_points: int, samples: int
 ) -> jax.Array:
-    """Curve samples of a padded population (traceable; no validation).
+    """Curve samples of a padded population, coordinate-major: ``(3, N, samples)`` float32.
 
-    Each sample is the weighted sum of its 4 supporting control points (gathered per
-    count), computed relative to the source so that coincident control points give exactly
-    coincident samples in float32; the end samples are the source and destination exactly.
-    Padding rows are never gathered.
+    The cost works on the x, y and z planes separately (contiguous ``(N, S)`` arrays
+    vectorise far better on the CPU than the interleaved ``(N, S, 3)`` layout).
+
+    Each sample is its basis row times the control points, computed relative to the source
+    so that coincident control points give exactly coincident samples in float32; the end
+    samples are the source and destination exactly. Padding rows are masked to zero (and
+    their basis weights are zero), so they never contribute.
 
     Args:
       points: ``(N, max_points, 3)`` control points.
       counts: ``(N,)`` int, each in ``[min_points, max_points]``.
-    Returns:
-      ``(N, samples, 3)``, float32.
     """
-    first, weights = local_table(min_points, max_points, samples)
-    row = counts - min_points
-    idx = jnp.asarray(first)[row]  # (N, S)
-    w = jnp.asarray(weights)[row]  # (N, S, 4)
-    src = points[:, :1]
-    rel = points - src
-    out = jnp.zeros(idx.shape + (3,), points.dtype)
-    for a in range(DEGREE + 1):  # four gathers, unrolled at trace time
-        out = out + w[..., a, None] * jnp.take_along_axis(rel, (idx + a)[..., None], axis=1)
-    out = out + src
-    # The clamped ends are exact: the relative form would round dst - src + src.
-    dst = jnp.take_along_axis(points, (counts - 1)[:, None, None], axis=1)
-    s = jnp.arange(samples)[None, :, None]
-    return jnp.where(s == 0, src, jnp.where(s == samples - 1, dst, out))
+    # One contiguous (S, n_max) basis block per individual, then a matrix-vector product per
+    # coordinate: on the CPU this beats gathering the 4 supporting points per sample.
+    basis = jnp.asarray(basis_table(min_points, max_points, samples))[counts - min_points]
+    s = jnp.arange(samples)[None, :]
+    planes = []
+    for d in range(3):  # per coordinate plane: contiguous (N, S) results
+        p = points[..., d]  # (N, n_max); padding rows meet exact zeros in the basis
+        src, dst = p[:, :1], jnp.take_along_axis(p, (counts - 1)[:, None], axis=1)
+        rel = jnp.where(jnp.arange(max_points) < counts[:, None], p - src, 0.0)
+        acc = jnp.einsum("nsk,nk->ns", basis, rel, precision=jax.lax.Precision.HIGHEST)
+        # The clamped ends are exact: the relative form would round dst - src + src.
+        planes.append(jnp.where(s == 0, src, jnp.where(s == samples - 1, dst, acc + src)))
+    return jnp.stack(planes)
+
+
+def curve(
+    points: jax.Array, counts: jax.Array, min_points: int, max_points: int, samples: int
+) -> jax.Array:
+    """Curve samples of a padded population, ``(N, samples, 3)`` float32 (traceable; no
+    validation); see :func:`curve_xyz`."""
+    return jnp.moveaxis(curve_xyz(points, counts, min_points, max_points, samples), 0, -1)
