@@ -117,7 +117,8 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
     x0, x1, y0, y1 = single.extent
     if not (x0 <= arr[0] <= x1 and y0 <= arr[1] <= y1):
         raise ValueError(
-            f"{name}={tuple(arr.tolist())} lies outside the terrain (x in [{x0}, {x1}], y in [{y0}, {y1}])"
+            f"{name}={tuple(arr.tolist())} lies outside the terrain "
+            f"(x in [{x0}, {x1}], y in [{y0}, {y1}])"
         )
     if terrain.heights.ndim == 3:
         ground = jax.vmap(height_at, in_axes=(0, None, None))(terrain, arr[0], arr[1])
@@ -125,7 +126,9 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
         ground = height_at(terrain, arr[0], arr[1])
     top = float(jnp.max(ground))
     if arr[2] <= top:
-        raise ValueError(f"{name}={tuple(arr.tolist())} is not above the ground (height {top:.3f} there)")
+        raise ValueError(
+            f"{name}={tuple(arr.tolist())} is not above the ground (height {top:.3f} there)"
+        )
     return arr.astype(np.float32)
 
 

@@ -20,7 +20,8 @@ H = np.asarray(TERRAIN.heights)
 SRC = (1.0, 1.0, float(H[1, 1]) + 7.0)  # mid-band: an endpoint must itself be feasible
 DST = (30.0, 30.0, float(H[30, 30]) + 7.0)
 CS = CostSettings(d_min=2.0, d_max=12.0, samples=32, min_points=4, max_points=8)
-GS = GASettings(population=32, generations=80, n_init=5, offspring_pairs=4, ranking="feasible_first")
+GS = GASettings(population=32, generations=80, n_init=5, offspring_pairs=4,
+                ranking="feasible_first")
 SEEDS = [0, 1, 2, 3]
 
 

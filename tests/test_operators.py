@@ -72,7 +72,8 @@ def _curve(p: np.ndarray, n: int) -> np.ndarray:
 
 def _mutate(seed, p, n, q, op, step=0.5, noise=1.0):
     return ops.mutate(
-        uniforms(seed, (ops.MUTATION_UNIFORMS,)), FLAT, jnp.asarray(p), jnp.int32(n), jnp.asarray(q, jnp.float32),
+        uniforms(seed, (ops.MUTATION_UNIFORMS,)), FLAT, jnp.asarray(p), jnp.int32(n),
+        jnp.asarray(q, jnp.float32),
         jnp.asarray(_curve(p, n), jnp.float32), jnp.asarray(_segment_rows(n)), jnp.int32(op),
         step=jnp.float32(step), noise=jnp.float32(noise), d_min=D_MIN, d_max=D_MAX,
         lower=LO, upper=HI, min_points=N_MIN,
