@@ -1,6 +1,6 @@
 """Batched GA runs: many seeds (and strategies, and same-shaped terrains) as one program.
 
-``run`` validates everything on the host, then vmaps :func:`jaxpath.ga.init` and
+``run`` validates everything on the host, then maps :func:`jaxpath.ga.init` and
 :func:`jaxpath.ga.run_scan` over the batch and scans the generations in chunks (one compile
 per chunk length), which is where progress is printed and checkpoints are written. The best
 path of every run is re-checked on a dense curve, because a path feasible at S samples can
@@ -21,13 +21,23 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga
 from jaxpath.cost import CostSettings, check_population, evaluate, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
 from jaxpath.terrain import Terrain, height_at
 
-__all__ = ["Result", "dense_check", "dense_samples", "run"]
+try:  # jax >= 0.6
+    from jax import shard_map as _shard_map
+except ImportError:  # older jax
+    from jax.experimental.shard_map import shard_map as _shard_map
+
+__all__ = ["RUNS", "Result", "dense_check", "dense_samples", "run", "run_mesh"]
+
+RUNS = "runs"
+"""The mesh axis the runs (seeds) shard over."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,7 +143,7 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
 
 
 def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
-                          cs: CostSettings) -> None:
+                          cs: CostSettings, stacklevel: int = 3) -> None:
     """Warn when an endpoint itself violates the clearance band: then no path is feasible."""
     probe = cs.replace(samples=3, min_points=4, max_points=4, margin=0.0)
     pts = np.stack([np.repeat(src[None], 4, 0), np.repeat(dst[None], 4, 0)])
@@ -145,7 +155,7 @@ def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
             warnings.warn(
                 f"{name}={tuple(float(v) for v in p)} is outside the clearance band "
                 f"[d_min={cs.d_min}, d_max={cs.d_max}] of the terrain near it: no path "
-                "from it can be feasible", stacklevel=3)
+                "from it can be feasible", stacklevel=stacklevel)
 
 
 def _first(terrain: Terrain) -> Terrain:
@@ -157,19 +167,83 @@ def _first(terrain: Terrain) -> Terrain:
 
 @functools.partial(jax.jit, static_argnames=("cs", "gs", "batched_terrain"))
 def _init_batch(keys, terrain, src, dst, strategies, cs, gs, batched_terrain):
-    t_axis = 0 if batched_terrain else None
-    return jax.vmap(ga.init, in_axes=(0, t_axis, None, None, None, None, 0))(
-        keys, terrain, src, dst, cs, gs, strategies
-    )
+    # lax.map, not vmap, over runs: every run is computed by the same per-run program
+    # whatever the batch size, so run i of a batch is bit-identical to run i alone (a
+    # vmapped batch changes XLA's vectorisation, and with it the rounding).
+    if batched_terrain:
+        return jax.lax.map(lambda a: ga.init(a[0], a[1], src, dst, cs, gs, a[2]),
+                           (keys, terrain, strategies))
+    return jax.lax.map(lambda a: ga.init(a[0], terrain, src, dst, cs, gs, a[1]),
+                       (keys, strategies))
 
 
 @functools.partial(jax.jit, static_argnames=("cs", "gs", "length", "batched_terrain"),
                    donate_argnums=0)
 def _scan_batch(state, terrain, cs, gs, length, batched_terrain):
-    t_axis = 0 if batched_terrain else None
-    return jax.vmap(ga.run_scan, in_axes=(0, t_axis, None, None, None))(
-        state, terrain, cs, gs, length
-    )
+    if batched_terrain:  # see _init_batch for why runs are mapped, not vmapped
+        return jax.lax.map(lambda a: ga.run_scan(a[0], a[1], cs, gs, length), (state, terrain))
+    return jax.lax.map(lambda st: ga.run_scan(st, terrain, cs, gs, length), state)
+
+
+# Sharded over a mesh: every device runs the mapped program above on its block of runs
+# (shard_map: no collectives, so a run's numbers do not depend on the device count).
+
+
+@functools.partial(jax.jit, static_argnames=("cs", "gs", "batched_terrain", "mesh"))
+def _init_sharded(keys, terrain, src, dst, strategies, cs, gs, batched_terrain, mesh):
+    f = functools.partial(_init_batch, cs=cs, gs=gs, batched_terrain=batched_terrain)
+    t_spec = P(RUNS) if batched_terrain else P()
+    return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec, P(), P(), P(RUNS)),
+                      out_specs=P(RUNS))(keys, terrain, src, dst, strategies)
+
+
+@functools.partial(jax.jit, static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
+                   donate_argnums=0)
+def _scan_sharded(state, terrain, cs, gs, length, batched_terrain, mesh):
+    f = functools.partial(_scan_batch, cs=cs, gs=gs, length=length,
+                          batched_terrain=batched_terrain)
+    t_spec = P(RUNS) if batched_terrain else P()
+    return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec), out_specs=P(RUNS))(
+        state, terrain)
+
+
+def run_mesh(devices=None, runs: int | None = None) -> Mesh | None:
+    """The 1-D mesh (axis :data:`RUNS`) that :func:`run` shards its runs over.
+
+    ``devices``: ``None`` (all of this process's devices, ``jax.local_devices()``), a count
+    (the first that many of them) or a sequence of devices. At most ``runs`` devices are
+    used. Returns ``None`` for one device chosen by default or by count: then ``run`` is
+    the plain single-device program.
+    """
+    if devices is None or isinstance(devices, (int, np.integer)):
+        local = jax.local_devices()
+        n = len(local) if devices is None else int(devices)
+        if isinstance(devices, bool) or not 1 <= n <= len(local):
+            raise ValueError(f"devices={devices!r}: this process has {len(local)} device(s)")
+        devs, explicit = local[:n], False
+    else:
+        devs, explicit = list(devices), True
+        if not devs or not all(isinstance(d, jax.Device) for d in devs):
+            raise ValueError(f"devices must be None, a count or jax devices, got {devices!r}")
+        if len({d.id for d in devs}) != len(devs):
+            raise ValueError(f"devices repeats a device: {devs}")
+        if any(d.process_index != jax.process_index() for d in devs):
+            raise ValueError("devices must belong to this process (see jaxpath.distributed "
+                             "for several processes)")
+    if runs is not None:
+        devs = devs[: max(1, int(runs))]
+    if len(devs) == 1 and not explicit:
+        return None
+    return Mesh(np.asarray(devs, dtype=object), (RUNS,))
+
+
+def _pad_runs(tree, size: int):
+    """Pad every leaf's leading (run) axis to ``size`` with copies of its last row."""
+    def pad(x):
+        x = np.asarray(x)
+        extra = size - x.shape[0]
+        return x if extra == 0 else np.concatenate([x, np.repeat(x[-1:], extra, 0)])
+    return jax.tree.map(pad, tree)
 
 
 def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samples: int) -> int:
@@ -246,6 +320,7 @@ def run(
     progress: bool = False,
     checkpoint: str | Path | None = None,
     resume: str | Path | None = None,
+    devices: int | Sequence[jax.Device] | None = None,
 ) -> Result:
     """Run the GA for a batch of seeds as one compiled, vmapped program.
 
@@ -262,6 +337,13 @@ def run(
       progress: print generation, best cost and feasible count after each chunk (stderr).
       checkpoint: write the state to this ``.npz`` after every chunk (atomically).
       resume: continue from a checkpoint written by a run with the same arguments.
+      devices: the devices the runs shard over (see :func:`run_mesh`): ``None`` (default)
+        all of this process's devices, a count, or a sequence of ``jax.Device``. With more
+        than one, the seeds (and strategies, and a batch of terrains) are padded with copies
+        of the last run to a multiple of the device count and split over a 1-D mesh (axis
+        ``"runs"``); every device runs its block without communication, the padding is
+        dropped, and the result equals the single-device one. The dense re-check runs on
+        the default device.
 
     Returns:
       :class:`Result`.
@@ -272,7 +354,17 @@ def run(
       ...                 GASettings(generations=50), seeds=range(4))      # doctest: +SKIP
     """
     t0 = time.perf_counter()
-    cs, gs = cost_settings, ga_settings
+    seeds, strat, state, history = _evolve(
+        terrain, source, destination, cost_settings, ga_settings, seeds,
+        strategies=strategies, chunk=chunk, progress=progress, checkpoint=checkpoint,
+        resume=resume, devices=devices)
+    return _result(terrain, state, history, seeds, strat, cost_settings, ga_settings, t0)
+
+
+def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chunk=None,
+            progress=False, checkpoint=None, resume=None, devices=None):
+    """Validate, then run the GA: ``(seeds, strategies, final state, history)`` on the host
+    (unpadded)."""
     gs.check(cs)
     seeds = _as_seeds(seeds)
     batched = terrain.heights.ndim == 3
@@ -283,28 +375,54 @@ def run(
     strat = _as_strategies(strategies, gs.strategy, seeds.size)
     src = _check_endpoint("source", source, terrain)
     dst = _check_endpoint("destination", destination, terrain)
-    _warn_if_outside_band(terrain, src, dst, cs)
+    _warn_if_outside_band(terrain, src, dst, cs, stacklevel=4)  # the caller of run()
     chunk = gs.generations if chunk is None else int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk={chunk} must be >= 1")
+    n = seeds.size
+    mesh = run_mesh(devices, n)
 
     from jaxpath import io  # local: io imports this module's Result
 
+    if mesh is None:  # one device: the plain program
+        size = n
+        place = on_device = _identity
+        init, scan = _init_batch, _scan_batch
+    else:  # pad the runs to a multiple of the device count; shard them over the mesh
+        size = -(-n // mesh.size) * mesh.size
+        runs_sharding = NamedSharding(mesh, P(RUNS))
+        replicated = NamedSharding(mesh, P())
+
+        def place(tree):
+            return jax.device_put(_pad_runs(tree, size), runs_sharding)
+
+        def on_device(x):
+            return jax.device_put(x, replicated)
+
+        terrain = place(terrain) if batched else on_device(terrain)
+        init = functools.partial(_init_sharded, mesh=mesh)
+        scan = functools.partial(_scan_sharded, mesh=mesh)
+
+    def to_host(tree):
+        return jax.tree.map(lambda x: np.asarray(x)[:n], jax.device_get(tree))
+
     if resume is not None:
         state, history = io.load_checkpoint(resume, seeds, strat, cs, gs)
+        state = place(state)
     else:
-        keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seeds))
-        state = _init_batch(keys, terrain, jnp.asarray(src), jnp.asarray(dst),
-                            jnp.asarray(strat), cs, gs, batched)
+        keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(_pad_runs(seeds, size)))
+        state = init(place(keys), terrain, on_device(jnp.asarray(src)),
+                     on_device(jnp.asarray(dst)), place(jnp.asarray(strat)), cs, gs, batched)
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
     while done < gs.generations:
         length = min(chunk, gs.generations - done)
-        state, rec = _scan_batch(state, terrain, cs, gs, length, batched)
-        history.append(jax.device_get(rec))
+        state, rec = scan(state, terrain, cs, gs, length, batched)
+        rec = to_host(rec)
+        history.append(rec)
         done += length
         if checkpoint is not None:
-            io.save_checkpoint(checkpoint, state, history, seeds, strat, cs, gs)
+            io.save_checkpoint(checkpoint, to_host(state), history, seeds, strat, cs, gs)
         if progress:
             best = np.asarray(rec.best_cost[:, -1])
             feas = np.asarray(rec.feasible[:, -1])
@@ -315,7 +433,16 @@ def run(
                 file=sys.stderr, flush=True,
             )
     history = jax.tree.map(lambda *h: np.concatenate(h, axis=1), *history)
-    state = jax.device_get(state)
+    return seeds, strat, to_host(state), history
+
+
+def _identity(x):
+    return x
+
+
+def _result(terrain: Terrain, state: GAState, history: Records, seeds: np.ndarray,
+            strat: np.ndarray, cs: CostSettings, gs: GASettings, t0: float) -> Result:
+    """Each run's best (dense-checked) path, as a :class:`Result`."""
     b, dense, n_dense = _pick_best(terrain, state, cs)
     rows = np.arange(seeds.size)
     best_points = state.points[rows, b]

@@ -83,13 +83,12 @@ def test_same_seeds_same_result_and_run_i_alone_equals_run_i_in_batch(batch):
     np.testing.assert_array_equal(again.best_points, batch.best_points)
     np.testing.assert_array_equal(again.history.best_cost, batch.history.best_cost)
     alone = jaxpath.run(TERRAIN, SRC, DST, CS, GS, [SEEDS[2]])
-    # Every decision is identical (so every chromosome is bit-identical); a cost summed by
-    # XLA in a batch of 4 may round 1 ulp away from the same sum in a batch of 1.
-    np.testing.assert_array_equal(alone.final.points[0], batch.final.points[2])
-    np.testing.assert_array_equal(alone.final.counts[0], batch.final.counts[2])
+    for a, b in zip(jax.tree.leaves(alone.final), jax.tree.leaves(batch.final), strict=True):
+        np.testing.assert_array_equal(a[0], b[2])
+    for a, b in zip(jax.tree.leaves(alone.history), jax.tree.leaves(batch.history),
+                    strict=True):
+        np.testing.assert_array_equal(a[0], b[2])
     np.testing.assert_array_equal(alone.best_points[0], batch.best_points[2])
-    np.testing.assert_allclose(alone.history.best_cost[0], batch.history.best_cost[2],
-                               rtol=1e-6)
 
 
 def test_second_run_with_same_shapes_does_not_recompile(batch):
