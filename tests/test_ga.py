@@ -232,3 +232,18 @@ def test_bad_run_arguments_fail_before_compiling(change, match):
         jaxpath.run(TERRAIN, args["source"], args["destination"], CS, args["gs"],
                     args["seeds"], strategies=args["strategies"])
     assert planner._scan_batch._cache_size() == before
+
+
+def test_anneal_schedules_shrink_the_update_from_one_to_the_final_factor():
+    for kind in ("linear", "cosine", "exponential"):
+        f = dataclasses.replace(GS, anneal=kind, anneal_final=0.2).schedule()
+        assert float(f(0)) == pytest.approx(1.0)
+        assert float(f(GS.generations)) == pytest.approx(0.2, rel=1e-5)
+        assert float(f(GS.generations // 2)) < 1.0
+    assert float(GS.schedule()(GS.generations)) == 1.0  # off by default
+
+
+def test_default_mutation_rates_are_the_papers_per_strategy():
+    np.testing.assert_allclose(np.asarray(GS.mutation_rates()), [0.10, 0.15, 0.15, 0.15])
+    np.testing.assert_allclose(np.asarray(dataclasses.replace(GS, mutation_rate=0.3)
+                                          .mutation_rates()), [0.3] * 4)
