@@ -139,11 +139,24 @@ class GASettings:
         """A copy with ``changes`` applied (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    def mutation_capacity(self) -> int:
+        """Children mutated at most per generation (static): all ``2λ`` for small λ, else
+        the mean plus six standard deviations of the binomial draw at the highest rate.
+
+        A draw of more (probability below 1e-8) mutates only the first ``capacity``.
+        """
+        m = 2 * self.offspring_pairs
+        p = max(max(self._rates()), 1e-3)
+        return min(m, math.ceil(m * p + 6.0 * math.sqrt(m * p * (1 - p)) + 2))
+
+    def _rates(self) -> tuple[float, ...]:
+        if self.mutation_rate is not None:
+            return (float(self.mutation_rate),) * len(STRATEGIES)
+        return (0.10, 0.15, 0.15, 0.15)
+
     def mutation_rates(self) -> jax.Array:
         """``(4,)`` mutation rate per strategy index."""
-        if self.mutation_rate is not None:
-            return jnp.full((len(STRATEGIES),), self.mutation_rate, jnp.float32)
-        return jnp.asarray([0.10, 0.15, 0.15, 0.15], jnp.float32)
+        return jnp.asarray(self._rates(), jnp.float32)
 
     def schedule(self) -> optax.Schedule:
         """Factor on ``update_step`` and ``update_noise`` per generation (optax schedule)."""
@@ -315,24 +328,29 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     kids = jnp.concatenate([c1, c2])
     kn = jnp.concatenate([n1, n2])
 
-    # Knowledge-based mutation, driven by each child's own per-sample costs.
-    ev = evaluate_population(terrain, kids, kn, cs)
+    # Knowledge-based mutation, driven by each child's own per-sample costs. Children that
+    # are not mutated keep this evaluation; only the (at most `cap`) mutated ones are
+    # scored again, which halves the work at the paper's mutation rates.
+    ev, kterms, kflags = _score(terrain, kids, kn, cs)
     threshold = gs.n_init if gs.threshold is None else gs.threshold
     op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
                      gs.mutation_rates()[state.strategy], threshold)
+    cap = gs.mutation_capacity()
+    sel = jnp.argsort(op == ops.OP_NONE, stable=True)[:cap]  # the mutated children first
     factor = gs.schedule()(state.generation)
     extent = jnp.max(hi[:2] - lo[:2])
     segs = jnp.asarray(spline.segment_table(cs.min_points, cs.max_points, cs.samples))
-    kids, kn = jax.vmap(
+    m_pts, m_n = jax.vmap(
         lambda u, p, n, q, c, sg, o: ops.mutate(
             u, terrain, p, n, q, c, sg, o, step=gs.update_step * factor,
             noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
             lower=lo, upper=hi, min_points=cs.min_points,
         )
-    )(u_child[:, 2:], kids, kn, ev.sample_cost, ev.curve,
-      segs[kn - cs.min_points], op)
-
-    _, kterms, kflags = _score(terrain, kids, kn, cs)
+    )(u_child[sel, 2:], kids[sel], kn[sel], ev.sample_cost[sel], ev.curve[sel],
+      segs[kn[sel] - cs.min_points], op[sel])
+    _, m_terms, m_flags = _score(terrain, m_pts, m_n, cs)
+    kids, kn = kids.at[sel].set(m_pts), kn.at[sel].set(m_n)
+    kterms, kflags = kterms.at[sel].set(m_terms), kflags.at[sel].set(m_flags)
 
     # Survivor selection: each pair's better child replaces one of the λ worst.
     all_pts = jnp.concatenate([state.points, kids])
