@@ -39,27 +39,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_SETUP", "ArgumentParser", "PlanSetup", "best_run", "default_setup", "main"]
+__all__ = ["ArgumentParser", "PlanSetup", "best_run", "default_setup", "main"]
 
 PROG = "jaxpath"
-
-#: Fallback for the paper's terrains when ``jaxpath.experiments.PAPER_SETUPS`` is not
-#: available: the generator's arguments, the endpoints (grid indices, ``altitude`` above the
-#: ground) and the initial control points (the paper: 5 for terrain 1, 7 or 8 for terrain 2).
-DEFAULT_SETUP: dict[str, Any] = {
-    "hill": {
-        "terrain": {"iterations": 100, "min_radius": 10.0, "max_radius": 40.0, "seed": 3,
-                    "height_range": 120.0},
-        "size": 128, "source": (2, 2), "destination": (125, 125), "altitude": 15.0,
-        "ga": {"n_init": 7},
-    },
-    "midpoint": {
-        "terrain": {"roughness": 1.0, "seed": 3, "height_range": 120.0},
-        "size": 128, "source": (2, 2), "destination": (125, 125), "altitude": 15.0,
-        "ga": {"n_init": 5},
-    },
-}
-
 
 class CLIError(Exception):
     """A user error: printed as one ``jaxpath: error: ...`` line, exit status 2."""
@@ -337,7 +319,7 @@ def _plan_options() -> list[_Option]:
                 "2^N or 2^N + 1). Hill radii scale with size / 128, so the landscape keeps "
                 "its shape", {"metavar": "INT"}),
         _Option("height_range", ("--height-range",), _number(float),
-                "highest point of a generated terrain (default 120)", {"metavar": "FLOAT"}),
+                "highest point of a generated terrain (default: the paper setup's, 100)", {"metavar": "FLOAT"}),
         _Option("spacing", ("--spacing",), _number(float),
                 "grid spacing of the terrain, world units per cell (default 1 for generated "
                 "terrains; a file's own spacing for files)", {"metavar": "FLOAT"}),
@@ -403,31 +385,27 @@ class PlanSetup:
     title: str = ""
 
 
-def _experiments_setup(kind: str) -> dict[str, Any] | None:
+def _experiments_setup(kind: str) -> dict[str, Any]:
     """The paper's setup of terrain 2 (``"hill"``) or terrain 1 (``"midpoint"``) from
-    ``jaxpath.experiments.PAPER_SETUPS``, in the shape of :data:`DEFAULT_SETUP`; ``None``
-    when that module, or a setup of that generator, is not there (or not understood)."""
-    try:
-        from jaxpath import experiments
+    ``jaxpath.experiments.PAPER_SETUPS`` (the one place those settings live)."""
+    from jaxpath import experiments
 
-        setup = next(s for s in experiments.PAPER_SETUPS if s.generator == kind)
-        kw = dict(setup.generator_kwargs)
-        size = int(kw.pop("size", 128))
-        step = float(kw.get("spacing", 1.0))
-        cost = {name: getattr(setup, name) for name in
-                ("d_min", "d_max", "min_angle_deg", "samples", "min_points", "max_points")}
-        return {
-            "terrain": {**kw, "seed": int(setup.seed)},
-            "size": size,
-            "source": tuple(float(v) / step for v in setup.source_xy),
-            "destination": tuple(float(v) / step for v in setup.destination_xy),
-            "altitude": float(setup.endpoint_altitude),
-            "cost": cost,
-            "ga": {"n_init": int(setup.n_init), **dict(setup.ga_overrides)},
-            "name": f"{setup.name}, jaxpath.experiments",
-        }
-    except Exception:  # optional module, or a layout this code does not know: fall back
-        return None
+    setup = next(s for s in experiments.PAPER_SETUPS if s.generator == kind)
+    kw = dict(setup.generator_kwargs)
+    size = int(kw.pop("size", 128))
+    step = float(kw.get("spacing", 1.0))
+    cost = {name: getattr(setup, name) for name in
+            ("d_min", "d_max", "min_angle_deg", "samples", "min_points", "max_points")}
+    return {
+        "terrain": {**kw, "seed": int(setup.seed)},
+        "size": size,
+        "source": tuple(float(v) / step for v in setup.source_xy),
+        "destination": tuple(float(v) / step for v in setup.destination_xy),
+        "altitude": float(setup.endpoint_altitude),
+        "cost": cost,
+        "ga": {"n_init": int(setup.n_init), **dict(setup.ga_overrides)},
+        "name": f"{setup.name}, jaxpath.experiments",
+    }
 
 
 def _grid_point(terrain, ij: Sequence[float]) -> tuple[float, float]:
@@ -450,14 +428,14 @@ def default_setup(
     ``"midpoint"``, terrain 1) or a terrain file, with default endpoints.
 
     The generated terrains take ``jaxpath.experiments.PAPER_SETUPS`` when that module exists
-    and :data:`DEFAULT_SETUP` otherwise. Endpoints lie 2 cells in from the south-west and
+. Endpoints lie 2 cells in from the south-west and
     north-east corners, ``altitude`` above the ground (default: the setup's, 15; the
     setup's endpoints for the paper's size).
     """
     from jaxpath import terrain as tmod
 
     if terrain in ("hill", "midpoint"):
-        setup = _experiments_setup(terrain) or DEFAULT_SETUP[terrain]
+        setup = _experiments_setup(terrain)
         base_size = int(setup["size"])
         n = base_size if size is None else int(size)
         kw = dict(setup["terrain"])
@@ -641,7 +619,7 @@ def _setup_overrides() -> dict[tuple[str, str], dict[str, Any]]:
     """``{(section, field): {terrain kind: value}}`` of the generated terrains' setups."""
     out: dict[tuple[str, str], dict[str, Any]] = {}
     for kind in ("hill", "midpoint"):
-        setup = _experiments_setup(kind) or DEFAULT_SETUP[kind]
+        setup = _experiments_setup(kind)
         for section in ("cost", "ga"):
             for name, v in setup.get(section, {}).items():
                 out.setdefault((section, name), {})[kind] = v
