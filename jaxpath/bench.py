@@ -17,11 +17,45 @@
   on the paper's terrain 2 (``jaxpath.experiments.PAPER_SETUPS``, bounds normalisation).
   The first call includes compilation, the second (new seeds) is warm. Also the fraction
   of runs whose best path is feasible at S samples and on the dense re-check.
+* **targets** (issue 5; on by default, off with ``--quick`` unless ``--targets``), each
+  printed with its measured value and pass/fail (``"targets"`` in ``--json``):
+
+  a. cost: >= 500k paths/s of :func:`jaxpath.evaluate` at N = 4096, S = 100, r = 1, and
+     >= 15x the NumPy baseline timed in the same run (the bare jitted kernel is reported
+     beside it);
+  b. the paper's whole grid (both :data:`jaxpath.experiments.PAPER_SETUPS` terrains x 4
+     strategies x 10 seeds x 1000 generations, population 200, λ = 1; one
+     :func:`jaxpath.run` of 40 runs per terrain, population normalisation as the tables)
+     in a fresh ``python -c`` process, timed from process start to exit: <= 8 s cold, and
+     <= 3 s with JAX's persistent compilation cache warm (a temporary cache folder, the
+     process run twice, the second reported); peak memory (the child's ``ru_maxrss`` via
+     ``os.wait4``, the largest of the three processes) < 1.5 GB. The two setups differ in
+     ``n_init`` (5 and 8, the tables' values), which is static in ``GASettings``, so the
+     grid compiles two scan programs (the child reports how many);
+  c. compile time of one GA configuration: ``jaxpath.planner._scan_batch.lower(...)`` and
+     ``.compile()`` for terrain 1's paper setting (40 runs, 1000 generations) in this
+     process, <= 2 s;
+  d. linear scaling of warm GA runs (200 generations, λ = 1, the best of 3 warm calls of
+     :func:`jaxpath.run` repeating the first call's seeds): 16 vs 8 seeds at population
+     200, and population 200 vs 100 at 8 seeds, each <= 2.1x the time.
+
+  The exit status does not depend on the targets (a 2-core CPU misses most of them).
+* **scaling** (``--scaling``, off by default): cost throughput (evaluate, jit kernel, NumPy)
+  against the population N (256 .. 65536, powers of 4), the samples S (50 .. 400 at
+  N = 4096) and the terrain side (hill terrains of 128, 512, 2048 at N = 4096, radii scaled
+  with the side), and GA wall time against the number of seeds (1, 4, .., 1024 in powers of
+  4; population 64, only 20 generations so that it stays short; the first call with its
+  compile and the best of 2 warm calls of the same seeds), written atomically to ``--out`` (default ``out/bench``) as
+  ``scaling.json`` and a 4-panel log-log ``scaling.png``.
 
 ``--quick`` is a smoke test (N = 200 and 1024, 100 generations, 8 runs at λ = 1 and 2 at
-λ = 100); ``--json`` prints one JSON object instead of the table; ``--only cost|ga`` runs one
-part. The sizes can be overridden (``--n``, ``--generations``, ``--runs``, ``--lambda-runs``,
-``--repeats``, ``--min-time``), e.g. to keep a test fast.
+λ = 100; with ``--targets`` or ``--scaling`` their sizes shrink too, flagged as not the
+targets' settings); ``--json`` prints one JSON object instead of the table; ``--only
+cost|ga|targets|scaling`` runs one part. The sizes can be overridden (``--n``,
+``--generations``, ``--runs``, ``--lambda-runs``, ``--repeats``, ``--min-time``), e.g. to
+keep a test fast. Every report records the machine, the versions and the load average (at
+the start and the end, and around the targets and the scaling curves: other work on the
+machine slows every figure).
 """
 
 from __future__ import annotations
@@ -32,14 +66,33 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
-__all__ = ["bench_cost", "bench_ga", "cost_inputs", "main", "machine_info", "time_call"]
+__all__ = ["TARGETS", "bench_compile", "bench_cost", "bench_ga", "bench_grid", "bench_linear",
+           "bench_scaling", "bench_targets", "cost_inputs", "main", "machine_info",
+           "plot_scaling", "time_call", "write_scaling"]
 
 COST_TOL = 1e-3
+
+#: Issue 5's targets: cost paths/s and speedup over NumPy at N = 4096, S = 100, r = 1; the
+#: paper grid's wall time from a cold start and with a warm persistent compilation cache
+#: (seconds), its peak memory (bytes); one GA configuration's compile time (seconds); the
+#: time ratio for twice the seeds or twice the population.
+TARGETS: dict[str, float] = {
+    "cost_per_s": 500e3,
+    "cost_speedup": 15.0,
+    "grid_cold_s": 8.0,
+    "grid_cached_s": 3.0,
+    "grid_peak_bytes": 1.5e9,
+    "compile_s": 2.0,
+    "linear_ratio": 2.1,
+}
 
 
 def machine_info() -> dict[str, Any]:
@@ -160,8 +213,11 @@ def _blocking(fn, *args):
 
 
 def bench_cost(sizes: Sequence[int], *, repeats: int = 5, min_time: float = 0.2,
+               samples: int = 100, neighbourhood: int = 1, setup=None,
                log: Callable[[str], None] = lambda s: None) -> list[dict]:
-    """Cost throughput for each population size (see the module docstring)."""
+    """Cost throughput for each population size (see the module docstring), at ``samples``
+    curve samples and neighbourhood ``r`` on ``setup``'s terrain (default the paper's hill
+    terrain 2, 128 x 128)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -171,10 +227,11 @@ def bench_cost(sizes: Sequence[int], *, repeats: int = 5, min_time: float = 0.2,
     from jaxpath.cost import evaluate_population
 
     kernel = jax.jit(evaluate_population, static_argnames="settings")
-    setup = _setup()
+    setup = setup or _setup()
     rows = []
     for n in sizes:
-        t, pts, counts, cs = cost_inputs(n, setup)
+        t, pts, counts, cs = cost_inputs(n, setup, samples=samples,
+                                         neighbourhood=neighbourhood)
         baseline_kwargs = dict(
             d_min=cs.d_min, d_max=cs.d_max, min_angle_deg=cs.min_angle_deg,
             samples=cs.samples, neighbourhood=cs.neighbourhood, weights=cs.weights,
@@ -187,14 +244,15 @@ def bench_cost(sizes: Sequence[int], *, repeats: int = 5, min_time: float = 0.2,
         kernel_call = functools.partial(_blocking, kernel, t, jnp.asarray(pts),
                                         jnp.asarray(counts), cs)
 
-        log(f"cost N={n}: compiling and timing jaxpath.evaluate")
+        tag = f"cost N={n} S={cs.samples} r={cs.neighbourhood} terrain {t.shape[1]}"
+        log(f"{tag}: compiling and timing jaxpath.evaluate")
         t0 = time.perf_counter()
         ev = api_call()
         compile_s = time.perf_counter() - t0
         api = time_call(api_call, repeats=repeats, min_time=min_time)
-        log(f"cost N={n}: timing jit(evaluate_population)")
+        log(f"{tag}: timing jit(evaluate_population)")
         ker = time_call(kernel_call, repeats=repeats, min_time=min_time)
-        log(f"cost N={n}: timing numpy_population_cost")
+        log(f"{tag}: timing numpy_population_cost")
         ref = numpy_call()
         base = time_call(numpy_call, repeats=repeats, min_time=min_time)
 
@@ -204,6 +262,7 @@ def bench_cost(sizes: Sequence[int], *, repeats: int = 5, min_time: float = 0.2,
             "n": int(n),
             "samples": cs.samples,
             "neighbourhood": cs.neighbourhood,
+            "terrain_shape": [int(v) for v in t.shape],
             "jax_evaluate_per_s": n / api["seconds_per_call"],
             "jax_kernel_per_s": n / ker["seconds_per_call"],
             "numpy_per_s": n / base["seconds_per_call"],
@@ -254,6 +313,420 @@ def bench_ga(configs: Sequence[tuple[int, int]], *, generations: int, population
         row["compile_s_estimate"] = max(0.0, row["first"]["wall_s"] - row["warm"]["wall_s"])
         rows.append(row)
     return rows
+
+
+# ------------------------------------------------------------------------------- targets
+
+#: The paper-grid child process (``python -c``): imports jaxpath, builds both
+#: PAPER_SETUPS terrains and runs each terrain's grid (strategies x seeds) as one
+#: jaxpath.run; prints one line ``JAXPATH_BENCH {json}`` of its own timings.
+_GRID_CHILD = r"""
+import time
+t_start = time.perf_counter()
+import dataclasses, json, sys
+args = json.loads(sys.argv[1])
+import jax
+if args["cache_dir"]:
+    jax.config.update("jax_compilation_cache_dir", args["cache_dir"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+import numpy as np
+import jaxpath
+from jaxpath import planner
+from jaxpath.experiments import FULL, PAPER_SETUPS
+from jaxpath.ga import STRATEGIES
+t_import = time.perf_counter()
+scale = dataclasses.replace(FULL, population=args["population"],
+                            generations=args["generations"], seeds=args["seeds"])
+seeds = np.tile(np.arange(scale.seeds), len(STRATEGIES))
+strategies = [s for s in STRATEGIES for _ in range(scale.seeds)]
+out = {"import_s": t_import - t_start, "terrains": []}
+for setup in PAPER_SETUPS:
+    t0 = time.perf_counter()
+    terrain = setup.terrain()
+    src, dst = setup.endpoints(terrain)
+    cs = setup.cost_settings("population")
+    gs = setup.ga_settings(scale, offspring_pairs=args["offspring_pairs"])
+    t1 = time.perf_counter()
+    r = jaxpath.run(terrain, src, dst, cs, gs, seeds, strategies=strategies)
+    t2 = time.perf_counter()
+    out["terrains"].append({
+        "name": setup.name, "shape": list(terrain.shape), "runs": int(seeds.size),
+        "n_init": gs.n_init, "terrain_s": t1 - t0, "run_s": t2 - t1,
+        "feasible_fraction": float(np.mean(r.feasible)),
+        "dense_feasible_fraction": float(np.mean(r.dense_feasible))})
+try:
+    out["scan_programs"] = int(planner._scan_batch._cache_size())
+except Exception:
+    out["scan_programs"] = None
+out["in_process_s"] = time.perf_counter() - t_start
+print("JAXPATH_BENCH " + json.dumps(out), flush=True)
+"""
+
+
+def _child_env() -> dict[str, str]:
+    """This environment without JAX compilation-cache settings, with this jaxpath first on
+    the path (the child must import the same package)."""
+    import jaxpath
+
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE"))}
+    root = str(Path(jaxpath.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+def _run_child(code: str, args: dict, *, timeout: float = 3600.0) -> dict[str, Any]:
+    """Run ``python -c code json(args)`` and time it from process start to exit.
+
+    Returns ``{"wall_s", "peak_rss_bytes" (the child's ru_maxrss via os.wait4; None where
+    unavailable), "child": its JSON line}``.
+    """
+    with tempfile.TemporaryFile() as err:
+        t0 = time.perf_counter()
+        p = subprocess.Popen([sys.executable, "-c", code, json.dumps(args)],
+                             stdout=subprocess.PIPE, stderr=err, env=_child_env())
+        try:
+            out = p.stdout.read()
+            p.stdout.close()
+            if hasattr(os, "wait4"):
+                _, status, usage = os.wait4(p.pid, 0)
+                wall = time.perf_counter() - t0
+                p.returncode = os.waitstatus_to_exitcode(status)
+                # Linux reports kilobytes, macOS bytes.
+                rss = usage.ru_maxrss * (1 if sys.platform == "darwin" else 1024)
+            else:  # no per-child rusage here
+                p.wait(timeout)
+                wall = time.perf_counter() - t0
+                rss = None
+        except BaseException:
+            p.kill()
+            raise
+        if p.returncode != 0:
+            err.seek(0)
+            tail = err.read().decode(errors="replace").strip().splitlines()[-5:]
+            raise RuntimeError(f"benchmark child exited with {p.returncode}: "
+                               + " | ".join(tail))
+    child = {}
+    for line in out.decode(errors="replace").splitlines():
+        if line.startswith("JAXPATH_BENCH "):
+            child = json.loads(line[len("JAXPATH_BENCH "):])
+    return {"wall_s": wall, "peak_rss_bytes": rss, "child": child}
+
+
+def bench_grid(*, generations: int = 1000, population: int = 200, seeds: int = 10,
+               offspring_pairs: int = 1,
+               log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Target b: the paper's grid in fresh processes (see the module docstring).
+
+    Returns ``{"cold", "cache_fill", "cached"}`` (each :func:`_run_child`'s dict) and the
+    settings.
+    """
+    args = {"generations": generations, "population": population, "seeds": seeds,
+            "offspring_pairs": offspring_pairs, "cache_dir": None}
+    runs = 4 * seeds
+    what = f"2 terrains x {runs} runs x {generations} generations, population {population}"
+    out: dict[str, Any] = {"generations": generations, "population": population,
+                           "seeds": seeds, "strategies": 4, "runs_per_terrain": runs,
+                           "offspring_pairs": offspring_pairs}
+    log(f"grid: {what}, cold start (fresh process, no compilation cache)")
+    out["cold"] = _run_child(_GRID_CHILD, args)
+    with tempfile.TemporaryDirectory(prefix="jaxpath-bench-cache-") as cache:
+        args["cache_dir"] = cache
+        log(f"grid: {what}, filling a persistent compilation cache")
+        out["cache_fill"] = _run_child(_GRID_CHILD, args)
+        log(f"grid: {what}, persistent compilation cache warm")
+        out["cached"] = _run_child(_GRID_CHILD, args)
+        out["cache_bytes"] = sum(f.stat().st_size for f in Path(cache).rglob("*")
+                                 if f.is_file())
+    return out
+
+
+def bench_compile(*, generations: int = 1000, population: int = 200, seeds: int = 10,
+                  log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Target c: lower and compile ``jaxpath.planner._scan_batch`` for terrain 1's paper
+    setting (4 strategies x ``seeds`` runs, ``generations`` in one scan), in this process.
+
+    ``init_s`` is the first (compiling) call of ``_init_batch`` that makes the state.
+    """
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxpath import planner
+    from jaxpath.experiments import FULL, PAPER_SETUPS
+    from jaxpath.ga import STRATEGIES
+
+    setup = PAPER_SETUPS[0]
+    scale = dataclasses.replace(FULL, population=population, generations=generations,
+                                seeds=seeds)
+    terrain = setup.terrain()
+    src, dst = (jnp.asarray(np.asarray(p, np.float32)) for p in setup.endpoints(terrain))
+    cs = setup.cost_settings("population")
+    gs = setup.ga_settings(scale)
+    seed_arr = np.tile(np.arange(seeds), len(STRATEGIES))
+    strat = jnp.asarray(np.repeat(np.arange(len(STRATEGIES)), seeds).astype(np.int32))
+    keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed_arr))
+    log(f"compile: {setup.name}, {seed_arr.size} runs, {generations} generations, "
+        f"population {population}")
+    t0 = time.perf_counter()
+    state = jax.block_until_ready(
+        planner._init_batch(keys, terrain, src, dst, strat, cs, gs, False))
+    t1 = time.perf_counter()
+    lowered = planner._scan_batch.lower(state, terrain, cs, gs, generations, False)
+    t2 = time.perf_counter()
+    lowered.compile()
+    t3 = time.perf_counter()
+    return {"setup": setup.name, "runs": int(seed_arr.size), "generations": generations,
+            "population": population, "n_init": gs.n_init, "init_s": t1 - t0,
+            "lower_s": t2 - t1, "compile_s": t3 - t2, "lower_compile_s": t3 - t1}
+
+
+def _warm_run(setup, cs, gs, runs: int, repeats: int, log) -> dict[str, Any]:
+    """One compiling call of ``jaxpath.run`` over seeds ``0..runs-1``, then ``repeats`` warm
+    calls; ``warm_s`` is the best warm wall time. The warm calls repeat the same seeds: new
+    seeds can end on paths whose dense re-check needs another sample count, whose compile
+    would then be timed as GA time."""
+    import numpy as np
+
+    import jaxpath
+
+    walls = []
+    seeds = np.arange(runs)
+    for i in range(repeats + 1):
+        t0 = time.perf_counter()
+        jaxpath.run(setup.terrain, setup.source, setup.destination, cs, gs, seeds=seeds)
+        walls.append(time.perf_counter() - t0)
+        log(f"  {runs} runs, population {gs.population}, {gs.generations} generations: "
+            f"{'first' if i == 0 else 'warm'} call {walls[-1]:.2f} s")
+    return {"runs": runs, "population": gs.population, "generations": gs.generations,
+            "first_s": walls[0], "warm_calls_s": walls[1:], "warm_s": min(walls[1:])}
+
+
+def bench_linear(*, generations: int = 200, seeds: int = 8, population: int = 200,
+                 repeats: int = 3, log: Callable[[str], None] = lambda s: None
+                 ) -> dict[str, Any]:
+    """Target d: warm GA wall time for (seeds, population), (2 seeds, population) and
+    (seeds, population / 2) on the bench's terrain (λ = 1); the ratios of twice the seeds
+    and of twice the population."""
+    import jaxpath
+
+    setup = _setup()
+    cs = jaxpath.CostSettings(**setup.cost)
+    out: dict[str, Any] = {"terrain": setup.description, "offspring_pairs": 1,
+                           "repeats": repeats}
+    for key, runs, pop in (("base", seeds, population), ("seeds_x2", 2 * seeds, population),
+                           ("population_half", seeds, population // 2)):
+        gs = jaxpath.GASettings(population=pop, generations=generations, offspring_pairs=1,
+                                **setup.ga)
+        log(f"linear: {runs} runs, population {pop}, {generations} generations")
+        out[key] = _warm_run(setup, cs, gs, runs, repeats, log)
+    out["seeds_ratio"] = out["seeds_x2"]["warm_s"] / out["base"]["warm_s"]
+    out["population_ratio"] = out["base"]["warm_s"] / out["population_half"]["warm_s"]
+    return out
+
+
+def _target(key: str, what: str, value: float | None, target: float, op: str, unit: str,
+            setting: str, **detail) -> dict[str, Any]:
+    ok = None if value is None else {"<=": value <= target, "<": value < target,
+                                     ">=": value >= target}[op]
+    return {"id": key, "what": what, "value": value, "target": target, "op": op,
+            "unit": unit, "pass": ok, "setting": setting, **detail}
+
+
+def bench_targets(cost_rows: Sequence[dict] | None = None, *, quick: bool = False,
+                  repeats: int = 5, min_time: float = 0.2, ga_rows: Sequence[dict] = (),
+                  log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Measure issue 5's targets (:data:`TARGETS`); see the module docstring.
+
+    ``cost_rows``: rows of :func:`bench_cost` already measured in this run (the one at
+    N = 4096, S = 100, r = 1 is reused); ``ga_rows`` of :func:`bench_ga` add the first-minus-
+    warm compile estimate. ``quick`` shrinks every size (then the values are not the
+    targets' settings). Returns ``{"rows": [...], "cost", "grid", "compile", "linear",
+    "quick", "load_average": [start, end]}``.
+    """
+    load0 = _load()
+    n_cost = 1024 if quick else 4096
+    row = next((r for r in cost_rows or () if r["n"] == n_cost and r["samples"] == 100
+                and r["neighbourhood"] == 1 and r.get("terrain_shape") == [128, 128]), None)
+    if row is None:
+        (row,) = bench_cost([n_cost], repeats=repeats, min_time=min_time, log=log)
+    gen, seeds = (20, 2) if quick else (1000, 10)
+    grid = bench_grid(generations=gen, seeds=seeds, log=log)
+    comp = bench_compile(generations=gen, seeds=seeds, log=log)
+    lin = bench_linear(generations=20 if quick else 200, seeds=2 if quick else 8,
+                       repeats=2 if quick else 3, log=log)
+
+    tag = "quick sizes, NOT the target's setting: " if quick else ""
+    cost_set = f"{tag}N={row['n']}, S=100, r=1, 128x128"
+    grid_set = (f"{tag}2 terrains x 4 strategies x {seeds} seeds x {gen} generations, "
+                "population 200, λ=1; fresh process")
+    peaks = [grid[k]["peak_rss_bytes"] for k in ("cold", "cache_fill", "cached")]
+    peak = None if None in peaks else max(peaks)
+    compile_est = next((r["compile_s_estimate"] for r in ga_rows
+                        if r["offspring_pairs"] == 1), None)
+    programs = grid["cold"]["child"].get("scan_programs")
+    rows = [
+        _target("a1", "cost throughput, jaxpath.evaluate", row["jax_evaluate_per_s"],
+                TARGETS["cost_per_s"], ">=", "paths/s", cost_set,
+                kernel=row["jax_kernel_per_s"], numpy=row["numpy_per_s"]),
+        _target("a2", "cost speedup over NumPy (same run)", row["speedup"],
+                TARGETS["cost_speedup"], ">=", "x", cost_set, kernel=row["speedup_kernel"]),
+        _target("b1", "paper grid wall, cold start", grid["cold"]["wall_s"],
+                TARGETS["grid_cold_s"], "<=", "s", grid_set, scan_programs=programs,
+                child=grid["cold"]["child"]),
+        _target("b2", "paper grid wall, compilation cache warm", grid["cached"]["wall_s"],
+                TARGETS["grid_cached_s"], "<=", "s", grid_set + " (2nd of 2 with the cache)",
+                cache_fill_s=grid["cache_fill"]["wall_s"], child=grid["cached"]["child"]),
+        _target("b3", "paper grid peak memory (max RSS)", peak, TARGETS["grid_peak_bytes"],
+                "<", "bytes", grid_set, per_process=dict(zip(
+                    ("cold", "cache_fill", "cached"), peaks, strict=True))),
+        _target("c", "compile one GA configuration (lower + compile)", comp["lower_compile_s"],
+                TARGETS["compile_s"], "<=", "s",
+                f"{tag}{comp['setup']}, {comp['runs']} runs, {gen} generations, population "
+                "200, _scan_batch", lower_s=comp["lower_s"], compile_s=comp["compile_s"],
+                init_first_call_s=comp["init_s"], ga_first_minus_warm_s=compile_est),
+        _target("d1", "2x seeds: time ratio", lin["seeds_ratio"], TARGETS["linear_ratio"],
+                "<=", "x", f"{tag}{lin['base']['runs']} -> {lin['seeds_x2']['runs']} runs, "
+                f"population {lin['base']['population']}, {lin['base']['generations']} "
+                "generations, warm", seconds=[lin["base"]["warm_s"],
+                                             lin["seeds_x2"]["warm_s"]]),
+        _target("d2", "2x population: time ratio", lin["population_ratio"],
+                TARGETS["linear_ratio"], "<=", "x",
+                f"{tag}population {lin['population_half']['population']} -> "
+                f"{lin['base']['population']}, {lin['base']['runs']} runs, "
+                f"{lin['base']['generations']} generations, warm",
+                seconds=[lin["population_half"]["warm_s"], lin["base"]["warm_s"]]),
+    ]
+    return {"quick": quick, "rows": rows, "cost": row, "grid": grid, "compile": comp,
+            "linear": lin, "load_average": [load0, _load()]}
+
+
+# ------------------------------------------------------------------------------- scaling
+
+SCALING_FULL = {"n": (256, 1024, 4096, 16384, 65536), "samples": (50, 100, 200, 400),
+                "terrain": (128, 512, 2048), "seeds": (1, 4, 16, 64, 256, 1024),
+                "n_fixed": 4096, "ga_population": 64, "ga_generations": 20}
+SCALING_QUICK = {"n": (256, 1024), "samples": (50, 100), "terrain": (128, 256),
+                 "seeds": (1, 4), "n_fixed": 1024, "ga_population": 32, "ga_generations": 5}
+
+
+def bench_scaling(*, quick: bool = False, repeats: int = 5, min_time: float = 0.2,
+                  log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Scaling curves (see the module docstring): ``{"cost_vs_n", "cost_vs_samples",
+    "cost_vs_terrain": rows of bench_cost, "ga_vs_seeds": rows (first call, best of 2 warm
+    calls of the same seeds), "settings", "load_average"}``."""
+    import jaxpath
+    from jaxpath.cli import default_setup
+
+    sizes = SCALING_QUICK if quick else SCALING_FULL
+    load0 = _load()
+    base = _setup()
+    kw = dict(repeats=repeats, min_time=min_time, log=log)
+    out: dict[str, Any] = {"quick": quick, "settings": dict(sizes), "terrain": base.description}
+    out["cost_vs_n"] = bench_cost(sizes["n"], setup=base, **kw)
+    nf = sizes["n_fixed"]
+    rows = []
+    for s in sizes["samples"]:
+        reuse = [r for r in out["cost_vs_n"] if r["n"] == nf and r["samples"] == s]
+        rows += reuse or bench_cost([nf], samples=s, setup=base, **kw)
+    out["cost_vs_samples"] = rows
+    rows = []
+    for side in sizes["terrain"]:
+        reuse = [r for r in out["cost_vs_n"] if r["n"] == nf
+                 and r["terrain_shape"] == [side, side]]
+        rows += reuse or bench_cost([nf], setup=default_setup("hill", size=side), **kw)
+    out["cost_vs_terrain"] = rows
+
+    cs = jaxpath.CostSettings(**base.cost)
+    gs = jaxpath.GASettings(population=sizes["ga_population"],
+                            generations=sizes["ga_generations"], offspring_pairs=1, **base.ga)
+    rows = []
+    for runs in sizes["seeds"]:
+        log(f"scaling ga: {runs} runs x {gs.generations} generations, population "
+            f"{gs.population}")
+        row = _warm_run(base, cs, gs, runs, 2, log)
+        row["generation_runs_per_s"] = runs * gs.generations / row["warm_s"]
+        rows.append(row)
+    out["ga_vs_seeds"] = rows
+    out["load_average"] = [load0, _load()]
+    return out
+
+
+def _log_axes(ax, x: Sequence[int]) -> None:
+    """Log-log axes with the measured x values as plain tick labels."""
+    from matplotlib.ticker import NullFormatter
+
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(list(x), [str(v) for v in x])
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def plot_scaling(scaling: dict[str, Any], machine: dict[str, Any] | None = None):
+    """The 4-panel log-log figure of :func:`bench_scaling`'s curves (a matplotlib Figure)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12.0, 9.0), layout="constrained")
+    axes = fig.subplots(2, 2)
+    series = (("jax_evaluate_per_s", "jaxpath.evaluate", "o-"),
+              ("jax_kernel_per_s", "jit kernel", "s--"),
+              ("numpy_per_s", "NumPy baseline", "^:"))
+    panels = (("cost_vs_n", "n", "population N", "cost throughput vs N (S=100, 128x128)"),
+              ("cost_vs_samples", "samples", "curve samples S",
+               f"cost throughput vs S (N={scaling['settings']['n_fixed']})"),
+              ("cost_vs_terrain", "terrain_shape", "terrain side (grid points)",
+               f"cost throughput vs terrain (N={scaling['settings']['n_fixed']}, S=100)"))
+    for ax, (key, xkey, xlabel, title) in zip(axes.flat, panels, strict=False):
+        rows = scaling[key]
+        x = [r[xkey][0] if xkey == "terrain_shape" else r[xkey] for r in rows]
+        for ykey, label, style in series:
+            ax.plot(x, [r[ykey] for r in rows], style, label=label)
+        _log_axes(ax, x)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("paths / s")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    ax = axes[1, 1]
+    rows = scaling["ga_vs_seeds"]
+    x = [r["runs"] for r in rows]
+    ax.plot(x, [r["first_s"] for r in rows], "o-", label="first call (compile included)")
+    ax.plot(x, [r["warm_s"] for r in rows], "s-", label="warm call")
+    last = rows[-1]
+    ax.plot(x, [last["warm_s"] * v / last["runs"] for v in x], "k:", alpha=0.6,
+            label="linear in seeds (through the last warm point)")
+    _log_axes(ax, x)
+    ax.set_xlabel("runs (seeds) in one jaxpath.run")
+    ax.set_ylabel("wall time, s")
+    ax.set_title(f"GA wall time vs seeds (population {rows[0]['population']}, only "
+                 f"{rows[0]['generations']} generations, λ=1)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    if machine:
+        load = scaling.get("load_average") or [None, None]
+        fig.suptitle(f"jaxpath bench scaling: jax {machine.get('jax_version')} on "
+                     f"{machine.get('device')}, {machine.get('cpu_usable')} CPUs; load "
+                     f"{(load[0] or [float('nan')])[0]:.2f} -> "
+                     f"{(load[1] or [float('nan')])[0]:.2f}")
+    return fig
+
+
+def write_scaling(scaling: dict[str, Any], out_dir: str | Path,
+                  machine: dict[str, Any] | None = None) -> dict[str, str]:
+    """Write ``scaling.json`` and ``scaling.png`` into ``out_dir`` atomically; returns their
+    paths."""
+    from jaxpath.io import write_atomic
+
+    out = Path(out_dir)
+    json_path, png_path = out / "scaling.json", out / "scaling.png"
+    text = json.dumps({"machine": machine, **scaling}, indent=2) + "\n"
+    write_atomic(json_path, lambda f: f.write(text.encode()))
+    fig = plot_scaling(scaling, machine)
+    write_atomic(png_path, lambda f: fig.savefig(f, format="png", dpi=110))
+    return {"json": str(json_path), "png": str(png_path)}
 
 
 # ------------------------------------------------------------------------------- output
@@ -322,7 +795,88 @@ def format_table(report: dict) -> str:
             "'first' includes compilation (seeds 0..runs-1), 'warm' is a second call with new "
             "seeds; feasible = the best path of a run at S samples, dense = on the dense "
             "re-check; children/s = 2 λ per generation per run.")
+    if "targets" in report:
+        lines += ["", *_format_targets(report["targets"])]
+    if "scaling" in report:
+        lines += ["", *_format_scaling(report["scaling"])]
     return "\n".join(lines)
+
+
+def _value(v: float | None, unit: str) -> str:
+    if v is None:
+        return "n/a"
+    if unit == "bytes":
+        return f"{v / 1e9:.2f} GB"
+    if unit == "paths/s":
+        return f"{_si(v)}/s"
+    if unit == "x":
+        return f"{v:.2f}x"
+    return f"{v:.2f} {unit}"
+
+
+def _format_targets(t: dict[str, Any]) -> list[str]:
+    load = t.get("load_average") or [None, None]
+    head = "Targets (issue 5)" + (" -- QUICK SIZES, not the targets' settings" if t["quick"]
+                                  else "")
+    if load[0] and load[1]:
+        head += f"; load average {load[0][0]:.2f} -> {load[1][0]:.2f}"
+    lines = [head, f"{'id':<3} {'what':<48} {'measured':>11} {'target':>12}  result  setting"]
+    for r in t["rows"]:
+        res = "n/a" if r["pass"] is None else ("pass" if r["pass"] else "FAIL")
+        target = f"{r['op']} {_value(r['target'], r['unit'])}"
+        lines.append(f"{r['id']:<3} {r['what']:<48} {_value(r['value'], r['unit']):>11} "
+                     f"{target:>12}  {res:<6}  {r['setting']}")
+    by = {r["id"]: r for r in t["rows"]}
+    g, c = t["grid"], t["compile"]
+    cold = g["cold"]["child"]
+    notes = [
+        f"a: jit kernel {_si(by['a1']['kernel'])}/s ({by['a2']['kernel']:.1f}x NumPy), NumPy "
+        f"{_si(by['a1']['numpy'])}/s.",
+        f"b: cold {g['cold']['wall_s']:.1f} s (import {cold.get('import_s', 0):.1f} s, "
+        + ", ".join(f"{x['name']} {x['run_s']:.1f} s" for x in cold.get("terrains", []))
+        + f"; {cold.get('scan_programs')} scan programs compiled: the setups' n_init "
+        f"{[x['n_init'] for x in cold.get('terrains', [])]} is static); filling the cache "
+        f"{g['cache_fill']['wall_s']:.1f} s, warm cache {g['cached']['wall_s']:.1f} s "
+        f"(cache {g.get('cache_bytes', 0) / 1e6:.1f} MB); peak RSS cold / fill / warm "
+        + " / ".join(_value(v, "bytes") for v in by["b3"]["per_process"].values()) + ".",
+        f"c: lower {c['lower_s']:.2f} s + XLA compile {c['compile_s']:.2f} s (init's first "
+        f"call {c['init_s']:.2f} s)"
+        + (f"; the GA bench's first-minus-warm call: {by['c']['ga_first_minus_warm_s']:.1f} s"
+           if by["c"].get("ga_first_minus_warm_s") is not None else "") + ".",
+        f"d: best of {t['linear']['repeats']} warm calls: "
+        + ", ".join(f"{v['runs']} runs x population {v['population']} {v['warm_s']:.2f} s"
+                    for v in (t["linear"][k] for k in ("population_half", "base", "seeds_x2")))
+        + ".",
+    ]
+    return lines + notes
+
+
+def _format_scaling(sc: dict[str, Any]) -> list[str]:
+    st = sc["settings"]
+    load = sc.get("load_average") or [None, None]
+    lines = ["Scaling" + (" (quick sizes)" if sc["quick"] else "")
+             + (f"; load average {load[0][0]:.2f} -> {load[1][0]:.2f}"
+                if load[0] and load[1] else "")
+             + (f"; written to {sc['files']['json']} and {sc['files']['png']}"
+                if sc.get("files") else "")]
+    for key, label, what in (("cost_vs_n", "N", "S=100, 128x128"),
+                             ("cost_vs_samples", "S", f"N={st['n_fixed']}, 128x128"),
+                             ("cost_vs_terrain", "side", f"N={st['n_fixed']}, S=100")):
+        lines.append(f"  cost vs {label} ({what}), paths/s:")
+        lines.append(f"    {label:>6}  {'evaluate':>9}  {'kernel':>9}  {'numpy':>9}  "
+                     f"{'speedup':>7}  {'kernel':>7}")
+        for r in sc[key]:
+            x = {"N": r["n"], "S": r["samples"], "side": r["terrain_shape"][0]}[label]
+            lines.append(f"    {x:>6}  {_si(r['jax_evaluate_per_s']):>9}  "
+                         f"{_si(r['jax_kernel_per_s']):>9}  {_si(r['numpy_per_s']):>9}  "
+                         f"{r['speedup']:>6.1f}x  {r['speedup_kernel']:>6.1f}x")
+    lines.append(f"  GA wall time vs seeds (population {st['ga_population']}, only "
+                 f"{st['ga_generations']} generations, λ=1; warm = best of 2 repeats):")
+    lines.append(f"    {'runs':>6}  {'first s':>8}  {'warm s':>8}  {'gen*runs/s':>10}")
+    for r in sc["ga_vs_seeds"]:
+        lines.append(f"    {r['runs']:>6}  {r['first_s']:>8.2f}  {r['warm_s']:>8.3f}  "
+                     f"{_si(r['generation_runs_per_s']):>10}")
+    return lines
 
 
 # ------------------------------------------------------------------------------- main
@@ -335,15 +889,27 @@ def build_parser(prog: str = "bench.py") -> argparse.ArgumentParser:
         prog=prog, formatter_class=_HelpFormatter,
         description="Benchmark the jaxpath cost (against the NumPy baseline) and the GA.",
         epilog="Full run: N = 200, 4096; λ = 1 over 80 runs and λ = 100 over 2 runs, 1000 "
-               "generations (a few minutes on 2 cores). --quick: N = 200, 1024; 100 "
-               "generations; 8 runs at λ = 1, 2 at λ = 100.",
+               "generations; then the targets (the paper grid in fresh processes, compile "
+               "time, linear scaling). Several minutes on 2 cores; --scaling adds the curves "
+               "(several more). --quick: N = 200, 1024; 100 generations; 8 runs at λ = 1, 2 "
+               "at λ = 100; no targets. The exit status is 1 only if JAX and NumPy costs "
+               "disagree, never for a missed target.",
     )
     p.add_argument("--json", action="store_true",
                    help="print one JSON object (machine readable) instead of the table")
     p.add_argument("--quick", action="store_true",
                    help="small sizes for a smoke test (N=200,1024; 100 generations; 8 runs "
                         "at λ = 1, 2 at λ = 100)")
-    p.add_argument("--only", choices=("cost", "ga"), help="run only one part")
+    p.add_argument("--only", choices=("cost", "ga", "targets", "scaling"),
+                   help="run only one part (--targets / --scaling still add theirs)")
+    p.add_argument("--targets", action=argparse.BooleanOptionalAction, default=None,
+                   help="check issue 5's targets with pass/fail (default: on, off with "
+                        "--quick)")
+    p.add_argument("--scaling", action="store_true",
+                   help="measure the scaling curves (cost vs N, S, terrain size; GA vs "
+                        "seeds) and write scaling.json and scaling.png to --out")
+    p.add_argument("--out", default="out/bench", metavar="DIR",
+                   help="folder of the scaling files (default out/bench)")
     p.add_argument("--n", type=int, nargs="+", metavar="N",
                    help="override the cost population sizes (default 200 4096; 200 1024 "
                         "with --quick)")
@@ -365,6 +931,16 @@ def build_parser(prog: str = "bench.py") -> argparse.ArgumentParser:
     return p
 
 
+def _parts(a) -> set[str]:
+    """The parts this invocation runs."""
+    parts = {a.only} if a.only else {"cost", "ga"}
+    if a.targets or (a.targets is None and not a.only and not a.quick):
+        parts.add("targets")
+    if a.scaling:
+        parts.add("scaling")
+    return parts
+
+
 def _run(a, sizes, generations, runs, lambda_runs, log) -> dict[str, Any]:
     import jaxpath
 
@@ -375,16 +951,27 @@ def _run(a, sizes, generations, runs, lambda_runs, log) -> dict[str, Any]:
     }
     t0 = time.perf_counter()
     setup = _setup()
-    if a.only in (None, "cost"):
+    parts = _parts(a)
+    report["parts"] = sorted(parts)
+    if "cost" in parts:
         rows = bench_cost(sizes, repeats=a.repeats, min_time=a.min_time, log=log)
         report["cost"] = {"terrain": setup.description, "samples": rows[0]["samples"],
                           "neighbourhood": rows[0]["neighbourhood"], "repeats": a.repeats,
                           "min_time": a.min_time, "tolerance": COST_TOL, "rows": rows}
-    if a.only in (None, "ga"):
+    if "ga" in parts:
         rows = bench_ga([(1, runs), (a.big_lambda, lambda_runs)], generations=generations,
                         population=a.population, log=log)
         report["ga"] = {"terrain": setup.description, "source": list(setup.source),
                         "destination": list(setup.destination), "rows": rows}
+    if "targets" in parts:
+        report["targets"] = bench_targets(
+            report.get("cost", {}).get("rows"), quick=a.quick, repeats=a.repeats,
+            min_time=a.min_time, ga_rows=report.get("ga", {}).get("rows", ()), log=log)
+    if "scaling" in parts:
+        sc = bench_scaling(quick=a.quick, repeats=a.repeats, min_time=a.min_time, log=log)
+        sc["files"] = write_scaling(sc, a.out, report["machine"])
+        log(f"wrote {sc['files']['json']} and {sc['files']['png']}")
+        report["scaling"] = sc
     report["total_s"] = time.perf_counter() - t0
     report["load_average_end"] = _load()
     return report
@@ -392,7 +979,7 @@ def _run(a, sizes, generations, runs, lambda_runs, log) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None, prog: str = "bench.py") -> int:
     """Run the benchmarks; print the table (or ``--json``). Returns 0, or 1 if the JAX and
-    NumPy costs disagree."""
+    NumPy costs disagree anywhere (missed targets do not change it)."""
     parser = build_parser(prog)
     try:
         a = parser.parse_args(argv)
@@ -430,8 +1017,17 @@ def main(argv: Sequence[str] | None = None, prog: str = "bench.py") -> int:
     else:
         print(format_table(report))
         print(f"\ntotal {report['total_s']:.1f} s")
-    agree = all(r["agree"] for r in report.get("cost", {}).get("rows", []))
-    return 0 if agree else 1
+    return 0 if all(r["agree"] for r in _cost_rows(report)) else 1
+
+
+def _cost_rows(report: dict[str, Any]) -> list[dict]:
+    """Every cost row of the report (the cost part, the targets' and the scaling curves)."""
+    rows = list(report.get("cost", {}).get("rows", []))
+    if "targets" in report:
+        rows.append(report["targets"]["cost"])
+    for key in ("cost_vs_n", "cost_vs_samples", "cost_vs_terrain"):
+        rows += report.get("scaling", {}).get(key, [])
+    return rows
 
 
 def _fail(prog: str, message: str) -> int:

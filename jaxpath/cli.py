@@ -319,7 +319,8 @@ def _plan_options() -> list[_Option]:
                 "2^N or 2^N + 1). Hill radii scale with size / 128, so the landscape keeps "
                 "its shape", {"metavar": "INT"}),
         _Option("height_range", ("--height-range",), _number(float),
-                "highest point of a generated terrain (default: the paper setup's, 100)", {"metavar": "FLOAT"}),
+                "highest point of a generated terrain (default: the paper setup's, 100)",
+                {"metavar": "FLOAT"}),
         _Option("spacing", ("--spacing",), _number(float),
                 "grid spacing of the terrain, world units per cell (default 1 for generated "
                 "terrains; a file's own spacing for files)", {"metavar": "FLOAT"}),

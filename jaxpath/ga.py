@@ -56,6 +56,8 @@ class GASettings:
       anneal: schedule shrinking ``k`` and ``ε`` over the run, built with optax: ``"none"``
         (default), ``"linear"``, ``"cosine"`` or ``"exponential"``.
       anneal_final: the schedule's final factor (0.1).
+      smooth_rate: the fraction of mutations that are ``OP_SMOOTH`` instead of the
+        strategy's operator (0, the paper; see :func:`jaxpath.operators.mutate`).
       ranking: what selection, replacement and "best" compare: ``"weighted"`` (default, the
         paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's rule: a feasible
         path beats every infeasible one; infeasible paths compare by their normalised
@@ -82,6 +84,7 @@ class GASettings:
     anneal: Literal["none", "linear", "cosine", "exponential"] = "none"
     anneal_final: float = 0.1
     ranking: Literal["weighted", "feasible_first"] = "weighted"
+    smooth_rate: float = 0.0
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> ValueError:
@@ -101,7 +104,7 @@ class GASettings:
             raise bad("generations", "must be >= 1")
         if not 1 <= self.offspring_pairs < self.population:
             raise bad("offspring_pairs", f"must lie in [1, population={self.population})")
-        for name in ("crossover_rate", "mutation_rate"):
+        for name in ("crossover_rate", "mutation_rate", "smooth_rate"):
             v = getattr(self, name)
             if v is None and name == "mutation_rate":
                 continue
@@ -286,8 +289,10 @@ def init(
     )
 
 
-def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold):
-    """Mutation operator per child, by strategy (traced) and rate, from two uniforms each."""
+def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold, smooth_rate):
+    """Mutation operator per child, by strategy (traced) and rate, from two uniforms each
+    (a child is mutated when ``u_rate < rate``; by smoothing when ``u_rate < rate *
+    smooth_rate``)."""
     ins_del = jnp.where(u_op < 0.5, ops.OP_INSERT, ops.OP_DELETE)
     three = jnp.asarray([ops.OP_UPDATE, ops.OP_INSERT, ops.OP_DELETE])[
         jnp.minimum((u_op * 3).astype(jnp.int32), 2)
@@ -301,6 +306,7 @@ def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold):
         ],
         three,
     )
+    op = jnp.where(u_rate < rate * smooth_rate, ops.OP_SMOOTH, op)
     return jnp.where(u_rate < rate, op, ops.OP_NONE)
 
 
@@ -334,7 +340,7 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     ev, kterms, kflags = _score(terrain, kids, kn, cs)
     threshold = gs.n_init if gs.threshold is None else gs.threshold
     op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
-                     gs.mutation_rates()[state.strategy], threshold)
+                     gs.mutation_rates()[state.strategy], threshold, gs.smooth_rate)
     cap = gs.mutation_capacity()
     sel = jnp.argsort(op == ops.OP_NONE, stable=True)[:cap]  # the mutated children first
     factor = gs.schedule()(state.generation)

@@ -20,6 +20,7 @@ __all__ = [
     "OP_DELETE",
     "OP_INSERT",
     "OP_NONE",
+    "OP_SMOOTH",
     "OP_UPDATE",
     "MUTATION_UNIFORMS",
     "band_z",
@@ -31,7 +32,7 @@ __all__ = [
     "worst_index",
 ]
 
-OP_NONE, OP_UPDATE, OP_INSERT, OP_DELETE = 0, 1, 2, 3
+OP_NONE, OP_UPDATE, OP_INSERT, OP_DELETE, OP_SMOOTH = 0, 1, 2, 3, 4
 
 
 def tournament(u: jax.Array, cost: jax.Array) -> jax.Array:
@@ -142,7 +143,8 @@ def worst_index(u: jax.Array, cost: jax.Array) -> jax.Array:
     return _pick(u, cost >= jnp.max(cost))
 
 
-MUTATION_UNIFORMS = 7  # worst point, worst segment, worst sample, 2 x ε, 2 x z
+#: worst point, worst segment, worst sample, 2 x ε, 2 x z; smoothing: point, pull, 3 x jitter
+MUTATION_UNIFORMS = 12
 
 
 def mutate(
@@ -171,8 +173,11 @@ def mutate(
       curve: ``(S, 3)`` the chromosome's curve samples.
       segments: ``(S,)`` segment index of each sample (for this ``count``).
       op: ``OP_NONE``, ``OP_UPDATE`` (eqs. 15-16 on the worst interior point), ``OP_INSERT``
-        (a new point at the worst segment's worst sample) or ``OP_DELETE`` (the worst
-        interior point).
+        (a new point at the worst segment's worst sample), ``OP_DELETE`` (the worst
+        interior point) or ``OP_SMOOTH`` (not in the paper: a uniformly chosen interior
+        point pulled a uniform fraction of the way to its neighbours' midpoint, plus a
+        jitter uniform in ``[-ε, ε]^3``; it shortens and fine-tunes feasible paths, whose
+        segment costs are all zero and give the knowledge-based operators no direction).
       step, noise: ``k`` and ``ε`` of eqs. 15-16 (ε in world units; the offset is uniform
         in ``[-ε, ε]`` per axis).
       lower, upper: ``(3,)`` the flight box; new points are clipped into it.
@@ -207,9 +212,14 @@ def mutate(
 
     deleted, n_del = delete_point(points, count, worst_pt, min_points)
 
-    out = jnp.select(
-        [op == OP_UPDATE, op == OP_INSERT, op == OP_DELETE], [updated, inserted, deleted], points
-    )
-    n = jnp.select([op == OP_UPDATE, op == OP_INSERT, op == OP_DELETE], [count, n_ins, n_del],
-                   count)
+    # Smoothing: pull a random interior point towards its neighbours' midpoint, jittered.
+    i = 1 + jnp.minimum((u[7] * (count - 2)).astype(jnp.int32), count - 3)
+    mid = 0.5 * (points[i - 1] + points[i + 1])
+    jitter = (2.0 * u[9:12] - 1.0) * noise
+    smoothed = update_point(points, i, jnp.clip(points[i] + u[8] * (mid - points[i]) + jitter,
+                                                lower, upper))
+
+    cases = [op == OP_UPDATE, op == OP_INSERT, op == OP_DELETE, op == OP_SMOOTH]
+    out = jnp.select(cases, [updated, inserted, deleted, smoothed], points)
+    n = jnp.select(cases, [count, n_ins, n_del, count], count)
     return out, n

@@ -7,8 +7,9 @@ Both modes plan on the paper's hill terrain (``jaxpath.experiments.PAPER_SETUPS`
 paper's d_min 5, d_max 30, angle 120 and 5..16 control points:
 
 * paper mode: population 200, λ = 1, ``update``, weighted ranking, S = 100, no margin;
-* vectorised mode: λ = 32, ``random_insert_delete_update``, feasible-first ranking,
-  S = 300 and a 2-unit margin (see README, "Safe between samples").
+* vectorised mode: λ = 32, ``random_insert_delete_update`` at mutation rate 0.3 with half
+  the mutations smoothing, feasible-first ranking, S = 300 and a 2-unit margin (see README,
+  "What jaxpath decides where the paper is silent").
 
 "Shortest feasible" is the shortest dense-feasible best path either mode found; the excess
 length of a mode is its dense-feasible paths' mean length over that, minus one.
@@ -48,7 +49,7 @@ def main() -> None:
             jaxpath.CostSettings(**base, samples=300, margin=2.0),
             jaxpath.GASettings(generations=a.generations, offspring_pairs=32,
                                strategy="random_insert_delete_update", n_init=setup.n_init,
-                               ranking="feasible_first"),
+                               ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5),
         ),
     }
     results = {}

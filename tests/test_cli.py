@@ -269,6 +269,58 @@ def test_bench_quick_cost_json(capsys):
     assert row["timing"]["numpy"]["repeats"] >= 5
 
 
+def _fake_cost_row(n=4096, samples=100, side=128, rate=1e5):
+    return {"n": n, "samples": samples, "neighbourhood": 1, "terrain_shape": [side, side],
+            "jax_evaluate_per_s": rate, "jax_kernel_per_s": 2 * rate, "numpy_per_s": rate / 8,
+            "speedup": 8.0, "speedup_kernel": 16.0, "agree": True, "max_abs_cost_diff": 0.0}
+
+
+def test_bench_scaling_files_and_targets_table(tmp_path):
+    """The scaling files and the targets table, from made-up numbers (no timing here)."""
+    from jaxpath import bench
+
+    ga = [{"runs": r, "population": 64, "generations": 20, "first_s": 10.0 + r / 100,
+           "warm_s": r / 100, "generation_runs_per_s": 2000.0} for r in (1, 4, 16)]
+    scaling = {"quick": False, "settings": dict(bench.SCALING_FULL),
+               "cost_vs_n": [_fake_cost_row(n=n) for n in (256, 1024, 4096)],
+               "cost_vs_samples": [_fake_cost_row(samples=s) for s in (50, 100)],
+               "cost_vs_terrain": [_fake_cost_row(side=s) for s in (128, 512)],
+               "ga_vs_seeds": ga, "load_average": [[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]]}
+    files = bench.write_scaling(scaling, tmp_path / "b", {"jax_version": "x", "device": "cpu"})
+    assert json.loads(Path(files["json"]).read_text())["ga_vs_seeds"][2]["runs"] == 16
+    assert Path(files["png"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["scaling.json",
+                                                                  "scaling.png"]
+    row = bench._target("a1", "cost", 6e5, 5e5, ">=", "paths/s", "N=4096")
+    assert row["pass"] is True
+    assert bench._target("b3", "rss", 2e9, 1.5e9, "<", "bytes", "grid")["pass"] is False
+    child = {"import_s": 1.0, "scan_programs": 2,
+             "terrains": [{"name": "terrain1", "run_s": 3.0, "n_init": 5}]}
+    proc = {"wall_s": 9.0, "peak_rss_bytes": 1e9, "child": child}
+    lin = {k: {"runs": r, "population": p, "warm_s": 1.0}
+           for k, r, p in (("base", 8, 200), ("seeds_x2", 16, 200),
+                           ("population_half", 8, 100))}
+    targets = {
+        "quick": False, "load_average": [[1.0] * 3, [2.0] * 3],
+        "rows": [row, bench._target("b3", "rss", 1e9, 1.5e9, "<", "bytes", "grid",
+                                    per_process={"cold": 1e9}),
+                 bench._target("c", "compile", 3.0, 2.0, "<=", "s", "t1",
+                               ga_first_minus_warm_s=None)],
+        "grid": {"cold": proc, "cache_fill": proc, "cached": proc, "cache_bytes": 1e6},
+        "compile": {"lower_s": 1.0, "compile_s": 2.0, "init_s": 1.0},
+        "linear": {"repeats": 3, **lin}}
+    row.update(kernel=1e6, numpy=1e4)
+    targets["rows"].append({**row, "id": "a2", "kernel": 20.0, "unit": "x"})
+    machine = {"jax_version": "x", "device": "cpu", "backend": "cpu", "cpu_usable": 2,
+               "cpu_count": 2, "platform": "p"}
+    text = bench.format_table({"jaxpath_version": "0", "quick": False, "machine": machine,
+                               "targets": targets, "scaling": {**scaling, "files": files}})
+    lines = text.splitlines()
+    assert any(ln.startswith("a1 ") and " pass " in ln for ln in lines)
+    assert any(ln.startswith("c ") and " FAIL " in ln for ln in lines)
+    assert "GA wall time vs seeds" in text
+
+
 def test_bench_bad_argument(capsys):
     assert cli.main(["bench", "--only", "everything"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -181,3 +181,22 @@ def test_worst_index_breaks_ties_at_random():
     cost = jnp.array([0.0, 0.0, -jnp.inf, 0.0])
     picks = {int(ops.worst_index(u, cost)) for u in np.linspace(0, 0.999, 40)}
     assert picks == {0, 1, 3}
+
+
+def test_smoothing_pulls_one_interior_point_towards_its_neighbours_midpoint():
+    n = 6
+    p = chromosome(n, pad=4e5)
+    for seed in range(20):
+        u = np.asarray(uniforms(seed, (ops.MUTATION_UNIFORMS,)))
+        out, m = ops.mutate(
+            jnp.asarray(u), FLAT, jnp.asarray(p), jnp.int32(n), jnp.zeros(S), jnp.zeros((S, 3)),
+            jnp.asarray(_segment_rows(n)), jnp.int32(ops.OP_SMOOTH), step=jnp.float32(0.0),
+            noise=jnp.float32(0.0), d_min=D_MIN, d_max=D_MAX, lower=LO, upper=HI,
+            min_points=N_MIN)
+        out = np.asarray(out)
+        assert int(m) == n
+        moved = np.nonzero((out != p).any(axis=1))[0]
+        assert len(moved) <= 1 and all(1 <= i <= n - 2 for i in moved)
+        i = 1 + min(int(u[7] * (n - 2)), n - 3)  # the point the uniform picks
+        mid = (p[i - 1] + p[i + 1]) / 2
+        np.testing.assert_allclose(out[i], p[i] + u[8] * (mid - p[i]), rtol=1e-5, atol=1e-5)
