@@ -15,6 +15,7 @@ import socket
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import jax
@@ -24,7 +25,7 @@ import pytest
 import jaxpath
 from jaxpath import distributed, planner
 
-TIMEOUT = 240  # seconds, per subprocess
+TIMEOUT = 240  # seconds, for each group of subprocesses started together
 
 WORKER = textwrap.dedent('''
     import sys
@@ -84,10 +85,10 @@ def _run_all(commands: list[tuple[list[str], dict[str, str]]]) -> None:
     """Start the subprocesses together; wait for all (bounded), fail with their output."""
     procs = [subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                               text=True) for cmd, env in commands]
-    outs = []
+    outs, deadline = [], time.monotonic() + TIMEOUT
     try:
         for p in procs:
-            outs.append(p.communicate(timeout=TIMEOUT)[0])
+            outs.append(p.communicate(timeout=max(1.0, deadline - time.monotonic()))[0])
     except subprocess.TimeoutExpired:
         for p in procs:
             p.kill()
