@@ -331,8 +331,7 @@ def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
     Returns ``(h, clearance)`` where ``clearance(z)`` is
     ``max_k max(0, (d_min - |c - t_k|) / d_min)`` over the grid points ``t_k`` within ``r``
     cells (Chebyshev, clipped to the grid) of the grid point nearest ``(x, y)``, computed as
-    one square root of the smallest squared distance. The neighbour heights are gathered once;
-    for ``r >= 1`` they include the bilinear cell's four corners, which are picked from them.
+    one square root of the smallest squared distance.
     """
     h = terrain.heights
     ny, nx = h.shape
@@ -341,35 +340,23 @@ def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
     ix = jnp.clip(jnp.floor(fx), 0, nx - 2).astype(jnp.int32)
     iy = jnp.clip(jnp.floor(fy), 0, ny - 2).astype(jnp.int32)
     tx, ty = fx - ix, fy - iy
+    base = iy * nx + ix
+    h00, h01 = flat[base], flat[base + 1]
+    h10, h11 = flat[base + nx], flat[base + nx + 1]
+    ground = (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
     cx = jnp.round(fx).astype(jnp.int32)
     cy = jnp.round(fy).astype(jnp.int32)
-    offsets = range(-r, r + 1)  # static: (2r + 1)^2 neighbours, unrolled
-    jx = {b: jnp.clip(cx + b, 0, nx - 1) for b in offsets}
-    jy = {a: jnp.clip(cy + a, 0, ny - 1) for a in offsets}
-    g = {(a, b): flat[jy[a] * nx + jx[b]] for a in offsets for b in offsets}
-    if r >= 1:
-        # The cell's lower corner is 0 or 1 below the nearest point on each axis (unclipped
-        # there, since ix <= nx - 2 and cx >= ix), so its corners are among the neighbours.
-        lx, ly = (ix < cx), (iy < cy)
-
-        def corner(da: int, db: int) -> jax.Array:
-            row = {d: jnp.where(lx, g[(d, db - 1)], g[(d, db)]) for d in (da - 1, da)}
-            return jnp.where(ly, row[da - 1], row[da])
-
-        h00, h01, h10, h11 = corner(0, 0), corner(0, 1), corner(1, 0), corner(1, 1)
-    else:
-        base = iy * nx + ix
-        h00, h01 = flat[base], flat[base + 1]
-        h10, h11 = flat[base + nx], flat[base + nx + 1]
-    ground = (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
-    gx = {b: (x - (terrain.origin[0] + jx[b] * terrain.spacing[0])) ** 2 for b in offsets}
-    gy = {a: (y - (terrain.origin[1] + jy[a] * terrain.spacing[1])) ** 2 for a in offsets}
 
     def clearance(z: jax.Array) -> jax.Array:
         best = None
-        for (a, b), ga in g.items():
-            d2 = gx[b] + gy[a] + (z - ga) ** 2
-            best = d2 if best is None else jnp.minimum(best, d2)
+        for a in range(-r, r + 1):  # (2r + 1)^2 neighbours, unrolled: r is static
+            jy = jnp.clip(cy + a, 0, ny - 1)
+            dy2 = (y - (terrain.origin[1] + jy * terrain.spacing[1])) ** 2
+            for b in range(-r, r + 1):
+                jx = jnp.clip(cx + b, 0, nx - 1)
+                dx2 = (x - (terrain.origin[0] + jx * terrain.spacing[0])) ** 2
+                d2 = dx2 + dy2 + (z - flat[jy * nx + jx]) ** 2
+                best = d2 if best is None else jnp.minimum(best, d2)
         return jnp.maximum(0.0, (d_min - jnp.sqrt(best)) / d_min)
 
     return ground, clearance
