@@ -35,9 +35,10 @@
   c. compile time of one GA configuration: ``jaxpath.planner._scan_batch.lower(...)`` and
      ``.compile()`` for terrain 1's paper setting (40 runs, 1000 generations) in this
      process, <= 2 s;
-  d. linear scaling of warm GA runs (200 generations, λ = 1, the best of 3 warm calls of
-     :func:`jaxpath.run` repeating the first call's seeds): 16 vs 8 seeds at population
-     200, and population 200 vs 100 at 8 seeds, each <= 2.1x the time.
+  d. linear scaling of warm GA runs (1000 generations, λ = 1, the best of 3 warm calls of
+     :func:`jaxpath.run` repeating the first call's seeds, interleaved between the
+     configurations): 16 vs 8 seeds at population 200, and population 200 vs 100 at 8
+     seeds, each <= 2.1x the time.
 
   The exit status does not depend on the targets (a 2-core CPU misses most of them).
 * **scaling** (``--scaling``, off by default): cost throughput (evaluate, jit kernel, NumPy)
@@ -45,8 +46,8 @@
   N = 4096) and the terrain side (hill terrains of 128, 512, 2048 at N = 4096, radii scaled
   with the side), and GA wall time against the number of seeds (1, 4, .., 1024 in powers of
   4; population 64, only 20 generations so that it stays short; the first call with its
-  compile and the best of 2 warm calls of the same seeds), written atomically to ``--out`` (default ``out/bench``) as
-  ``scaling.json`` and a 4-panel log-log ``scaling.png``.
+  compile and the best of 2 warm calls of the same seeds), written atomically to ``--out``
+  (default ``out/bench``) as ``scaling.json`` and a 4-panel log-log ``scaling.png``.
 
 ``--quick`` is a smoke test (N = 200 and 1024, 100 generations, 8 runs at λ = 1 and 2 at
 λ = 100; with ``--targets`` or ``--scaling`` their sizes shrink too, flagged as not the
@@ -484,45 +485,56 @@ def bench_compile(*, generations: int = 1000, population: int = 200, seeds: int 
             "lower_s": t2 - t1, "compile_s": t3 - t2, "lower_compile_s": t3 - t1}
 
 
-def _warm_run(setup, cs, gs, runs: int, repeats: int, log) -> dict[str, Any]:
-    """One compiling call of ``jaxpath.run`` over seeds ``0..runs-1``, then ``repeats`` warm
-    calls; ``warm_s`` is the best warm wall time. The warm calls repeat the same seeds: new
-    seeds can end on paths whose dense re-check needs another sample count, whose compile
-    would then be timed as GA time."""
+def _warm_runs(setup, cs, configs: Sequence[tuple[Any, int]], repeats: int,
+               log) -> list[dict[str, Any]]:
+    """For each ``(GASettings, runs)``: one compiling call of ``jaxpath.run`` over seeds
+    ``0..runs-1``; then ``repeats`` rounds of one warm call per configuration (interleaved,
+    so that a burst of other work on the machine hits every configuration alike).
+    ``warm_s`` is a configuration's best warm wall time.
+
+    The warm calls repeat the same seeds: new seeds can end on paths whose dense re-check
+    needs another sample count, whose compile would then be timed as GA time.
+    """
     import numpy as np
 
     import jaxpath
 
-    walls = []
-    seeds = np.arange(runs)
+    walls: list[list[float]] = [[] for _ in configs]
     for i in range(repeats + 1):
-        t0 = time.perf_counter()
-        jaxpath.run(setup.terrain, setup.source, setup.destination, cs, gs, seeds=seeds)
-        walls.append(time.perf_counter() - t0)
-        log(f"  {runs} runs, population {gs.population}, {gs.generations} generations: "
-            f"{'first' if i == 0 else 'warm'} call {walls[-1]:.2f} s")
-    return {"runs": runs, "population": gs.population, "generations": gs.generations,
-            "first_s": walls[0], "warm_calls_s": walls[1:], "warm_s": min(walls[1:])}
+        for (gs, runs), w in zip(configs, walls, strict=True):
+            t0 = time.perf_counter()
+            jaxpath.run(setup.terrain, setup.source, setup.destination, cs, gs,
+                        seeds=np.arange(runs))
+            w.append(time.perf_counter() - t0)
+            log(f"  {runs} runs, population {gs.population}, {gs.generations} generations: "
+                f"{'first' if i == 0 else 'warm'} call {w[-1]:.2f} s")
+    return [{"runs": runs, "population": gs.population, "generations": gs.generations,
+             "first_s": w[0], "warm_calls_s": w[1:], "warm_s": min(w[1:])}
+            for (gs, runs), w in zip(configs, walls, strict=True)]
 
 
-def bench_linear(*, generations: int = 200, seeds: int = 8, population: int = 200,
+def bench_linear(*, generations: int = 1000, seeds: int = 8, population: int = 200,
                  repeats: int = 3, log: Callable[[str], None] = lambda s: None
                  ) -> dict[str, Any]:
     """Target d: warm GA wall time for (seeds, population), (2 seeds, population) and
     (seeds, population / 2) on the bench's terrain (λ = 1); the ratios of twice the seeds
-    and of twice the population."""
+    and of twice the population. 1000 generations, not fewer: at 200 a warm call lasts a
+    tenth of a second on 2 cores, and other work on the machine swings the ratio from 1.4x
+    to 4x."""
     import jaxpath
 
     setup = _setup()
     cs = jaxpath.CostSettings(**setup.cost)
     out: dict[str, Any] = {"terrain": setup.description, "offspring_pairs": 1,
                            "repeats": repeats}
-    for key, runs, pop in (("base", seeds, population), ("seeds_x2", 2 * seeds, population),
-                           ("population_half", seeds, population // 2)):
-        gs = jaxpath.GASettings(population=pop, generations=generations, offspring_pairs=1,
-                                **setup.ga)
-        log(f"linear: {runs} runs, population {pop}, {generations} generations")
-        out[key] = _warm_run(setup, cs, gs, runs, repeats, log)
+    keys = ("base", "seeds_x2", "population_half")
+    shapes = ((seeds, population), (2 * seeds, population), (seeds, population // 2))
+    configs = [(jaxpath.GASettings(population=pop, generations=generations,
+                                   offspring_pairs=1, **setup.ga), runs)
+               for runs, pop in shapes]
+    log(f"linear: {', '.join(f'{r} runs x population {p}' for r, p in shapes)}; "
+        f"{generations} generations")
+    out.update(zip(keys, _warm_runs(setup, cs, configs, repeats, log), strict=True))
     out["seeds_ratio"] = out["seeds_x2"]["warm_s"] / out["base"]["warm_s"]
     out["population_ratio"] = out["base"]["warm_s"] / out["population_half"]["warm_s"]
     return out
@@ -556,7 +568,7 @@ def bench_targets(cost_rows: Sequence[dict] | None = None, *, quick: bool = Fals
     gen, seeds = (20, 2) if quick else (1000, 10)
     grid = bench_grid(generations=gen, seeds=seeds, log=log)
     comp = bench_compile(generations=gen, seeds=seeds, log=log)
-    lin = bench_linear(generations=20 if quick else 200, seeds=2 if quick else 8,
+    lin = bench_linear(generations=20 if quick else 1000, seeds=2 if quick else 8,
                        repeats=2 if quick else 3, log=log)
 
     tag = "quick sizes, NOT the target's setting: " if quick else ""
@@ -647,7 +659,7 @@ def bench_scaling(*, quick: bool = False, repeats: int = 5, min_time: float = 0.
     for runs in sizes["seeds"]:
         log(f"scaling ga: {runs} runs x {gs.generations} generations, population "
             f"{gs.population}")
-        row = _warm_run(base, cs, gs, runs, 2, log)
+        (row,) = _warm_runs(base, cs, [(gs, runs)], 2, log)
         row["generation_runs_per_s"] = runs * gs.generations / row["warm_s"]
         rows.append(row)
     out["ga_vs_seeds"] = rows
@@ -695,9 +707,9 @@ def plot_scaling(scaling: dict[str, Any], machine: dict[str, Any] | None = None)
     x = [r["runs"] for r in rows]
     ax.plot(x, [r["first_s"] for r in rows], "o-", label="first call (compile included)")
     ax.plot(x, [r["warm_s"] for r in rows], "s-", label="warm call")
-    last = rows[-1]
-    ax.plot(x, [last["warm_s"] * v / last["runs"] for v in x], "k:", alpha=0.6,
-            label="linear in seeds (through the last warm point)")
+    mid = rows[len(rows) // 2]
+    ax.plot(x, [mid["warm_s"] * v / mid["runs"] for v in x], "k:", alpha=0.6,
+            label=f"linear in seeds (through the {mid['runs']}-run warm point)")
     _log_axes(ax, x)
     ax.set_xlabel("runs (seeds) in one jaxpath.run")
     ax.set_ylabel("wall time, s")
