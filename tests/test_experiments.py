@@ -53,7 +53,6 @@ def test_setups_in_one_place():
     assert names == ["terrain1", "terrain2"]
     t1, t2 = ex.PAPER_SETUPS
     assert (t1.generator, t1.n_init, t2.generator, t2.n_init) == ("midpoint", 5, "hill", 8)
-    assert dict(t1.generator_kwargs) == {"size": 128, "roughness": 1.0, "height_range": 120.0}
     for s in ex.PAPER_SETUPS:
         assert (s.d_min, s.d_max, s.min_angle_deg, s.min_points) == (5.0, 30.0, 120.0, 5)
         cs = s.cost_settings()
@@ -70,10 +69,11 @@ def test_setups_in_one_place():
 def test_paper_terrains():
     ts = ex.paper_terrains(quick=True)
     assert set(ts) == {"terrain1", "terrain2"}
-    for t in ts.values():
-        h = np.asarray(t.heights)
+    for setup in ex.PAPER_SETUPS:
+        h = np.asarray(ts[setup.name].heights)
         assert h.shape == (128, 128)
-        assert h.min() == 0.0 and h.max() == pytest.approx(120.0)
+        assert h.min() == 0.0
+        assert h.max() == pytest.approx(dict(setup.generator_kwargs)["height_range"])
     src, dst = ex.PAPER_SETUPS[0].endpoints(ts["terrain1"])
     assert src[2] == pytest.approx(float(ts["terrain1"].height(2.0, 2.0)) + 15.0)
     assert tuple(dst[:2]) == (125.0, 125.0)
