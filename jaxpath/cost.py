@@ -290,19 +290,25 @@ def _angle_penalty(
     vx, vy, vz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
     vv = vx * vx + vy * vy + vz * vz  # (N, S - 1) squared step lengths
     moving = vv > 1e-10 * scale2  # |step| > 1e-5 * extent
-    bx, by, bz, bb = vx[:, 1:], vy[:, 1:], vz[:, 1:], vv[:, 1:]  # leaving step
-    if stop_turns:
+    def straight(_):  # leaving step: the next one
+        return vx[:, 1:], vy[:, 1:], vz[:, 1:], vv[:, 1:], ~moving[:, :-1] | ~moving[:, 1:]
+
+    def through_stops(_):  # leaving step: the next moving one
         steps = jnp.arange(vv.shape[1])
         big = vv.shape[1]
         nxt = jax.lax.cummin(jnp.where(moving, steps, big), axis=1, reverse=True)[:, 1:]
-        stopped = nxt != steps[None, 1:]  # leave by the next moving step instead
+        stopped = nxt != steps[None, 1:]
         far = jnp.minimum(nxt, big - 1)
-        bx, by, bz = (jnp.where(stopped, jnp.take_along_axis(v, far, axis=1), w)
-                      for v, w in ((vx, bx), (vy, by), (vz, bz)))
-        bb = bx * bx + by * by + bz * bz
-        degenerate = ~moving[:, :-1] | (nxt >= big)
+        bx, by, bz = (jnp.where(stopped, jnp.take_along_axis(v, far, axis=1), v[:, 1:])
+                      for v in (vx, vy, vz))
+        return bx, by, bz, bx * bx + by * by + bz * bz, ~moving[:, :-1] | (nxt >= big)
+
+    if stop_turns:
+        # Both rules agree when nothing stops, the common case: skip the gathers then.
+        bx, by, bz, bb, degenerate = jax.lax.cond(jnp.all(moving), straight, through_stops,
+                                                  None)
     else:
-        degenerate = ~moving[:, :-1] | ~moving[:, 1:]
+        bx, by, bz, bb, degenerate = straight(None)
     dot = -(vx[:, :-1] * bx + vy[:, :-1] * by + vz[:, :-1] * bz)
     cos = dot * jax.lax.rsqrt(jnp.where(degenerate, 1.0, vv[:, :-1] * bb))
     theta = jnp.where(degenerate, jnp.pi, arccos(cos))
@@ -379,7 +385,7 @@ def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings
     p3 = _angle_penalty(x, y, z, scale2, math.radians(s.min_angle_deg), s.stop_turns)
     dx, dy, dz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
     f4 = jnp.sum(jnp.sqrt(dx * dx + dy * dy + dz * dz), axis=1)
-    return jnp.moveaxis(c, 0, -1), p1, p21, p22, p3, f4
+    return c, p1, p21, p22, p3, f4
 
 
 def _bounds(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings):
@@ -416,6 +422,9 @@ def evaluate_population(
     chex.assert_shape(points, (None, s.max_points, 3))
     chex.assert_shape(counts, (points.shape[0],))
     c, p1, p21, p22, p3, f4 = _raw(terrain, points, counts, s)
+    # Materialise the per-sample penalties once: left to itself XLA fuses them into each of
+    # their consumers (sums, sample cost) and recomputes the gathers for each.
+    p1, p21, p22, p3 = jax.lax.optimization_barrier((p1, p21, p22, p3))
     f1, f21, f22, f3 = (jnp.sum(p, axis=1) for p in (p1, p21, p22, p3))
     f2 = f21 + f22
     terms = jnp.stack([f1, f2, f3, f4], axis=-1)
@@ -435,7 +444,7 @@ def evaluate_population(
         cost=jnp.sum(normalised * w, axis=-1),  # not a dot: batched dots round differently
         feasible=(f1 == 0) & (f2 == 0) & (f3 == 0),
         sample_cost=sample_cost,
-        curve=c,
+        curve=jnp.moveaxis(c, 0, -1),
     )
 
 
