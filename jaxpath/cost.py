@@ -485,8 +485,14 @@ def segment_costs(sample_cost: jax.Array, counts: jax.Array, settings: CostSetti
     seg = jnp.asarray(spline.segment_table(s.min_points, s.max_points, s.samples))[
         counts - s.min_points
     ]  # (N, S)
-    one_hot = seg[..., None] == jnp.arange(s.max_points - 1)
-    return jnp.einsum("ns,nsj->nj", sample_cost, one_hot.astype(sample_cost.dtype))
+    return segment_sums(sample_cost, seg, s.max_points - 1)
+
+
+def segment_sums(sample_cost: jax.Array, segments: jax.Array, n_segments: int) -> jax.Array:
+    """Sum ``sample_cost`` ``(..., S)`` per segment index ``segments`` ``(..., S)``:
+    ``(..., n_segments)``."""
+    owned = segments[..., None] == jnp.arange(n_segments)
+    return jnp.sum(jnp.where(owned, sample_cost[..., None], 0.0), axis=-2)
 
 
 def point_costs(segment_cost: jax.Array, counts: jax.Array) -> jax.Array:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxpath.cost import point_costs, segment_sums
 from jaxpath.terrain import Terrain, height_at
 
 __all__ = [
@@ -186,14 +187,9 @@ def mutate(
     """
     n_max = points.shape[0]
     u_pt, u_seg, u_smp, u_eps, u_z1, u_z2 = u[0], u[1], u[2], u[3:5], u[5], u[6]
-    seg_ids = jnp.arange(n_max - 1)
-    seg_cost = jnp.sum(jnp.where(segments[:, None] == seg_ids, sample_cost[:, None], 0.0), 0)
-    seg_cost = jnp.where(seg_ids <= count - 2, seg_cost, -jnp.inf)
-    k = jnp.arange(n_max)
-    left = jnp.concatenate([jnp.zeros(1), seg_cost])[:n_max]
-    right = jnp.concatenate([seg_cost, jnp.zeros(1)])
-    interior = (k >= 1) & (k <= count - 2)
-    worst_pt = worst_index(u_pt, jnp.where(interior, left + right, -jnp.inf))
+    raw = segment_sums(sample_cost, segments, n_max - 1)
+    seg_cost = jnp.where(jnp.arange(n_max - 1) <= count - 2, raw, -jnp.inf)
+    worst_pt = worst_index(u_pt, point_costs(raw[None], count[None])[0])
 
     # Update (eqs. 15-16): move along the neighbours' difference plus noise, z in the band.
     delta = points[worst_pt + 1, :2] - points[worst_pt - 1, :2]
