@@ -219,15 +219,15 @@ def bench_cost(sizes: Sequence[int], *, repeats: int = 5, min_time: float = 0.2,
     """Cost throughput for each population size (see the module docstring), at ``samples``
     curve samples and neighbourhood ``r`` on ``setup``'s terrain (default the paper's hill
     terrain 2, 128 x 128)."""
-    import jax
     import jax.numpy as jnp
     import numpy as np
 
     import jaxpath
     from jaxpath.baseline import numpy_population_cost
+    from jaxpath.compiler import jit
     from jaxpath.cost import evaluate_population
 
-    kernel = jax.jit(evaluate_population, static_argnames="settings")
+    kernel = jit(evaluate_population, static_argnames="settings")
     setup = setup or _setup()
     rows = []
     for n in sizes:

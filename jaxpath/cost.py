@@ -28,7 +28,6 @@ population's min and max (eq. 14 over the population; 0 where max = min).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from typing import Literal
 
@@ -38,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpath import spline
+from jaxpath.compiler import jit
 from jaxpath.terrain import Terrain, grid_coords
 
 __all__ = [
@@ -267,7 +267,7 @@ def sample_curve(points, counts, settings: CostSettings) -> jax.Array:
                          settings)
 
 
-@functools.partial(jax.jit, static_argnames="settings")
+@jit(static_argnames="settings")
 def _sample_curve(points: jax.Array, counts: jax.Array, settings: CostSettings) -> jax.Array:
     return spline.curve(points, counts, settings.min_points, settings.max_points,
                         settings.samples)
@@ -448,7 +448,7 @@ def evaluate_population(
     )
 
 
-_evaluate = jax.jit(evaluate_population, static_argnames="settings")
+_evaluate = jit(evaluate_population, static_argnames="settings")
 
 
 def evaluate(terrain: Terrain, points, counts, settings: CostSettings) -> Evaluation:

@@ -23,7 +23,8 @@ from jaxpath.cost import CostSettings, box, evaluate_population, normalise
 from jaxpath.cost import _bounds as cost_bounds
 from jaxpath.terrain import Terrain
 
-__all__ = ["STRATEGIES", "GASettings", "GAState", "Records", "init", "run_scan", "step"]
+__all__ = ["DRAW_BLOCK", "STRATEGIES", "GASettings", "GAState", "Records", "init", "run_scan",
+           "step", "uniforms"]
 
 STRATEGIES = ("update", "random_insert_delete", "threshold_insert_delete",
               "random_insert_delete_update")
@@ -31,6 +32,10 @@ Strategy = Literal["update", "random_insert_delete", "threshold_insert_delete",
                    "random_insert_delete_update"]
 ANNEALS = ("none", "linear", "cosine", "exponential")
 RANKINGS = ("weighted", "feasible_first")
+DRAW_BLOCK = 1 << 20
+"""Most uniforms :func:`run_scan` draws at once (4 MiB of float32 per run)."""
+RESCORE_BLOCK = 8
+"""Mutated children re-scored per block (see :func:`step`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,7 +196,8 @@ class GAState:
       cost: ``(P,)`` normalised weighted cost.
       rank: ``(P,)`` what the GA minimises (``cost``, or feasibility first; see
         ``GASettings.ranking``).
-      key: the PRNG key; ``generation``: generations done (int32 scalar).
+      key: the run's PRNG key (generation g draws from ``fold_in(key, g)``);
+        ``generation``: generations done (int32 scalar).
       strategy: strategy index (int32 scalar), traced so strategies share a program.
       source, destination: ``(3,)``.
     """
@@ -310,13 +316,28 @@ def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold, smooth_rate):
     return jnp.where(u_rate < rate, op, ops.OP_NONE)
 
 
-def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
-    """One generation. Returns ``(new_state, records of this generation)``."""
+def uniforms(key: jax.Array, generation: jax.Array, gs: GASettings):
+    """All of generation ``generation``'s randomness: ``(u_pair (λ, 2k + 2), u_child
+    (2λ, 2 + MUTATION_UNIFORMS))`` uniforms in [0, 1), from ``fold_in(key, generation)``.
+
+    A generation's draws depend only on the run's key and its index, so any split of the
+    generations into scans (chunks, checkpoints, blocks) gives the same run.
+    """
     lam, k = gs.offspring_pairs, gs.tournament
-    # All of a generation's randomness in two draws (see jaxpath.operators).
-    key, k_pair, k_child = jax.random.split(state.key, 3)
-    u_pair = jax.random.uniform(k_pair, (lam, 2 * k + 2))
-    u_child = jax.random.uniform(k_child, (2 * lam, 2 + ops.MUTATION_UNIFORMS))
+    k_pair, k_child = jax.random.split(jax.random.fold_in(key, generation))
+    return (jax.random.uniform(k_pair, (lam, 2 * k + 2)),
+            jax.random.uniform(k_child, (2 * lam, 2 + ops.MUTATION_UNIFORMS)))
+
+
+def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, draws=None):
+    """One generation. Returns ``(new_state, records of this generation)``.
+
+    ``draws``: this generation's :func:`uniforms` (default: drawn here); :func:`run_scan`
+    draws a block of generations at once, because each threefry call is a rolled loop on
+    the CPU that costs more than the rest of a paper-sized generation.
+    """
+    lam, k = gs.offspring_pairs, gs.tournament
+    u_pair, u_child = uniforms(state.key, state.generation, gs) if draws is None else draws
     lo, hi = box(terrain, cs)
 
     # Selection and crossover of λ pairs.
@@ -335,28 +356,43 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     kn = jnp.concatenate([n1, n2])
 
     # Knowledge-based mutation, driven by each child's own per-sample costs. Children that
-    # are not mutated keep this evaluation; only the (at most `cap`) mutated ones are
-    # scored again, which halves the work at the paper's mutation rates.
+    # are not mutated keep this evaluation; the mutated ones (at most `cap`, sorted first)
+    # are mutated and scored again in blocks of RESCORE_BLOCK, as many blocks as needed:
+    # at the paper's rates most generations mutate no child and skip this entirely.
     ev, kterms, kflags = _score(terrain, kids, kn, cs)
     threshold = gs.n_init if gs.threshold is None else gs.threshold
     op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
                      gs.mutation_rates()[state.strategy], threshold, gs.smooth_rate)
     cap = gs.mutation_capacity()
-    sel = jnp.argsort(op == ops.OP_NONE, stable=True)[:cap]  # the mutated children first
+    blk = min(cap, RESCORE_BLOCK)
+    n_blocks = -(-cap // blk)
+    order = jnp.argsort(op == ops.OP_NONE, stable=True)  # the mutated children first
+    order = order[jnp.minimum(jnp.arange(n_blocks * blk), 2 * lam - 1)]
+    n_mut = jnp.minimum(jnp.sum(op != ops.OP_NONE), cap)
     factor = gs.schedule()(state.generation)
     extent = jnp.max(hi[:2] - lo[:2])
     segs = jnp.asarray(spline.segment_table(cs.min_points, cs.max_points, cs.samples))
-    m_pts, m_n = jax.vmap(
-        lambda u, p, n, q, c, sg, o: ops.mutate(
-            u, terrain, p, n, q, c, sg, o, step=gs.update_step * factor,
-            noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
-            lower=lo, upper=hi, min_points=cs.min_points,
-        )
-    )(u_child[sel, 2:], kids[sel], kn[sel], ev.sample_cost[sel], ev.curve[sel],
-      segs[kn[sel] - cs.min_points], op[sel])
-    _, m_terms, m_flags = _score(terrain, m_pts, m_n, cs)
-    kids, kn = kids.at[sel].set(m_pts), kn.at[sel].set(m_n)
-    kterms, kflags = kterms.at[sel].set(m_terms), kflags.at[sel].set(m_flags)
+
+    def mutate_block(b, carry):
+        pts, n, terms, flags = carry
+        pos = b * blk + jnp.arange(blk)
+        sel = order[pos]
+        m_pts, m_n = jax.vmap(
+            lambda u, p, c, q, cv, sg, o: ops.mutate(
+                u, terrain, p, c, q, cv, sg, o, step=gs.update_step * factor,
+                noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
+                lower=lo, upper=hi, min_points=cs.min_points,
+            )
+        )(u_child[sel, 2:], kids[sel], kn[sel], ev.sample_cost[sel], ev.curve[sel],
+          segs[kn[sel] - cs.min_points], op[sel])
+        _, m_terms, m_flags = _score(terrain, m_pts, m_n, cs)
+        # Only positions < n_mut write: later ones are unmutated or clamped duplicates.
+        sel = jnp.where(pos < n_mut, sel, 2 * lam)  # out of range: the scatter drops it
+        return (pts.at[sel].set(m_pts, mode="drop"), n.at[sel].set(m_n, mode="drop"),
+                terms.at[sel].set(m_terms, mode="drop"), flags.at[sel].set(m_flags, mode="drop"))
+
+    kids, kn, kterms, kflags = jax.lax.fori_loop(
+        0, -(-n_mut // blk), mutate_block, (kids, kn, kterms, kflags))
 
     # Survivor selection: each pair's better child replaces one of the λ worst.
     all_pts = jnp.concatenate([state.points, kids])
@@ -389,7 +425,7 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
     )
     new = dataclasses.replace(
         state, points=points, counts=counts, terms=terms, feasible=feasible, cost=cost,
-        rank=rank, key=key, generation=state.generation + 1,
+        rank=rank, generation=state.generation + 1,
     )
     return new, rec
 
@@ -397,5 +433,21 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings):
 def run_scan(
     state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, length: int
 ) -> tuple[GAState, Records]:
-    """``length`` generations in one ``lax.scan`` (traceable)."""
-    return jax.lax.scan(lambda s, _: step(s, terrain, cs, gs), state, None, length=length)
+    """``length`` generations in one ``lax.scan`` (traceable).
+
+    The generations' uniforms are drawn in blocks (the largest divisor of ``length`` whose
+    draws fit in :data:`DRAW_BLOCK` floats), one vectorised threefry call per block.
+    """
+    lam = gs.offspring_pairs
+    per_gen = lam * (2 * gs.tournament + 2) + 2 * lam * (2 + ops.MUTATION_UNIFORMS)
+    block = max(b for b in range(1, length + 1)
+                if length % b == 0 and (b * per_gen <= DRAW_BLOCK or b == 1))
+
+    def one_block(st, first):
+        gens = first + jnp.arange(block, dtype=jnp.int32)
+        draws = jax.vmap(uniforms, in_axes=(None, 0, None))(st.key, gens, gs)
+        return jax.lax.scan(lambda s, d: step(s, terrain, cs, gs, d), st, draws)
+
+    firsts = state.generation + block * jnp.arange(length // block, dtype=jnp.int32)
+    state, rec = jax.lax.scan(one_block, state, firsts)
+    return state, jax.tree.map(lambda r: r.reshape(length, *r.shape[2:]), rec)

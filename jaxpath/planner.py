@@ -25,6 +25,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga
+from jaxpath.compiler import jit
 from jaxpath.cost import CostSettings, check_population, evaluate, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
 from jaxpath.terrain import Terrain, height_at
@@ -165,7 +166,7 @@ def _first(terrain: Terrain) -> Terrain:
     return jax.tree.map(lambda x: x[0], terrain)
 
 
-@functools.partial(jax.jit, static_argnames=("cs", "gs", "batched_terrain"))
+@jit(static_argnames=("cs", "gs", "batched_terrain"))
 def _init_batch(keys, terrain, src, dst, strategies, cs, gs, batched_terrain):
     # lax.map, not vmap, over runs: every run is computed by the same per-run program
     # whatever the batch size, so run i of a batch is bit-identical to run i alone (a
@@ -177,8 +178,7 @@ def _init_batch(keys, terrain, src, dst, strategies, cs, gs, batched_terrain):
                        (keys, strategies))
 
 
-@functools.partial(jax.jit, static_argnames=("cs", "gs", "length", "batched_terrain"),
-                   donate_argnums=0)
+@jit(static_argnames=("cs", "gs", "length", "batched_terrain"), donate_argnums=0)
 def _scan_batch(state, terrain, cs, gs, length, batched_terrain):
     if batched_terrain:  # see _init_batch for why runs are mapped, not vmapped
         return jax.lax.map(lambda a: ga.run_scan(a[0], a[1], cs, gs, length), (state, terrain))
@@ -189,7 +189,7 @@ def _scan_batch(state, terrain, cs, gs, length, batched_terrain):
 # (shard_map: no collectives, so a run's numbers do not depend on the device count).
 
 
-@functools.partial(jax.jit, static_argnames=("cs", "gs", "batched_terrain", "mesh"))
+@jit(static_argnames=("cs", "gs", "batched_terrain", "mesh"))
 def _init_sharded(keys, terrain, src, dst, strategies, cs, gs, batched_terrain, mesh):
     f = functools.partial(_init_batch, cs=cs, gs=gs, batched_terrain=batched_terrain)
     t_spec = P(RUNS) if batched_terrain else P()
@@ -197,8 +197,8 @@ def _init_sharded(keys, terrain, src, dst, strategies, cs, gs, batched_terrain, 
                       out_specs=P(RUNS))(keys, terrain, src, dst, strategies)
 
 
-@functools.partial(jax.jit, static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
-                   donate_argnums=0)
+@jit(static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
+     donate_argnums=0)
 def _scan_sharded(state, terrain, cs, gs, length, batched_terrain, mesh):
     f = functools.partial(_scan_batch, cs=cs, gs=gs, length=length,
                           batched_terrain=batched_terrain)
@@ -259,7 +259,7 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     return int(math.ceil(need / 1000) * 1000)
 
 
-@functools.partial(jax.jit, static_argnames=("cs", "batched_terrain"))
+@jit(static_argnames=("cs", "batched_terrain"))
 def _evaluate_each(terrain, points, counts, cs, batched_terrain):
     """Row i of ``points`` ``(B, n_max, 3)`` on terrain i of a batch (or all on one terrain)."""
     t_axis = 0 if batched_terrain else None

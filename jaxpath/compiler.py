@@ -1,0 +1,47 @@
+"""How jaxpath compiles: ``jax.jit`` with the XLA options its programs run fastest under.
+
+XLA:CPU (jaxlib >= 0.10) hands reductions fused with their elementwise producers to
+YNNPACK. For the cost's masked per-sample sums that is 2-4x slower than XLA's own loop
+fusions and slower to compile (``evaluate_population`` at N = 4096, S = 100 on 2 cores:
+34 ms and 1.3 s to compile with it, 9 ms and 0.7 s without). The option is passed per
+program (``jax.jit(compiler_options=...)``), so it never changes a user's other JAX code,
+and it only changes the order of float sums (every reference test holds either way).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jaxlib
+
+__all__ = ["COMPILER_OPTIONS", "jit"]
+
+
+def _options() -> dict[str, str]:
+    try:
+        major, minor = (int(v) for v in jaxlib.__version__.split(".")[:2])
+    except ValueError:  # an unparseable (development) version: leave XLA's defaults
+        return {}
+    # The option exists from jaxlib 0.10 on; older XLA rejects unknown options.
+    return {"xla_cpu_experimental_ynn_fusion_type": ""} if (major, minor) >= (0, 10) else {}
+
+
+COMPILER_OPTIONS: dict[str, str] = _options()
+"""The XLA compile options of every jaxpath program (empty: XLA's defaults)."""
+
+
+def jit(fn: Callable | None = None, **kwargs: Any) -> Callable:
+    """``jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)``; usable as a decorator
+    with or without arguments.
+
+    Example:
+      >>> double = jit(lambda x: 2 * x)
+      >>> float(double(1.5))
+      3.0
+    """
+    if fn is None:
+        return functools.partial(jit, **kwargs)
+    return jax.jit(fn, compiler_options=COMPILER_OPTIONS or None, **kwargs)
