@@ -30,8 +30,8 @@
      <= 3 s with JAX's persistent compilation cache warm (a temporary cache folder, the
      process run twice, the second reported); peak memory (the child's ``ru_maxrss`` via
      ``os.wait4``, the largest of the three processes) < 1.5 GB. The two setups differ in
-     ``n_init`` (5 and 8, the tables' values), which is static in ``GASettings``, so the
-     grid compiles two scan programs (the child reports how many);
+     ``n_init`` (5 and 8, the tables' values), which is traced, so the grid compiles one
+     scan program (the child reports how many);
   c. compile time of one GA configuration: ``jaxpath.planner._scan_batch.lower(...)`` and
      ``.compile()`` for terrain 1's paper setting (40 runs, 1000 generations) in this
      process, <= 2 s;
@@ -456,7 +456,7 @@ def bench_compile(*, generations: int = 1000, population: int = 200, seeds: int 
     import jax.numpy as jnp
     import numpy as np
 
-    from jaxpath import planner
+    from jaxpath import ga, planner
     from jaxpath.experiments import FULL, PAPER_SETUPS
     from jaxpath.ga import STRATEGIES
 
@@ -467,6 +467,7 @@ def bench_compile(*, generations: int = 1000, population: int = 200, seeds: int 
     src, dst = (jnp.asarray(np.asarray(p, np.float32)) for p in setup.endpoints(terrain))
     cs = setup.cost_settings("population")
     gs = setup.ga_settings(scale)
+    program = ga.program_settings(gs, cs)
     seed_arr = np.tile(np.arange(seeds), len(STRATEGIES))
     strat = jnp.asarray(np.repeat(np.arange(len(STRATEGIES)), seeds).astype(np.int32))
     keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed_arr))
@@ -474,9 +475,10 @@ def bench_compile(*, generations: int = 1000, population: int = 200, seeds: int 
         f"population {population}")
     t0 = time.perf_counter()
     state = jax.block_until_ready(
-        planner._init_batch(keys, terrain, src, dst, strat, cs, gs, False))
+        planner._init_batch(keys, terrain, src, dst, strat, jnp.int32(gs.n_init),
+                            jnp.int32(gs.n_init), cs, program, False))
     t1 = time.perf_counter()
-    lowered = planner._scan_batch.lower(state, terrain, cs, gs, generations, False)
+    lowered = planner._scan_batch.lower(state, terrain, cs, program, generations, False)
     t2 = time.perf_counter()
     lowered.compile()
     t3 = time.perf_counter()
@@ -846,8 +848,8 @@ def _format_targets(t: dict[str, Any]) -> list[str]:
         f"{_si(by['a1']['numpy'])}/s.",
         f"b: cold {g['cold']['wall_s']:.1f} s (import {cold.get('import_s', 0):.1f} s, "
         + ", ".join(f"{x['name']} {x['run_s']:.1f} s" for x in cold.get("terrains", []))
-        + f"; {cold.get('scan_programs')} scan programs compiled: the setups' n_init "
-        f"{[x['n_init'] for x in cold.get('terrains', [])]} is static); filling the cache "
+        + f"; {cold.get('scan_programs')} scan program(s) compiled for the setups' n_init "
+        f"{[x['n_init'] for x in cold.get('terrains', [])]}); filling the cache "
         f"{g['cache_fill']['wall_s']:.1f} s, warm cache {g['cached']['wall_s']:.1f} s "
         f"(cache {g.get('cache_bytes', 0) / 1e6:.1f} MB); peak RSS cold / fill / warm "
         + " / ".join(_value(v, "bytes") for v in by["b3"]["per_process"].values()) + ".",

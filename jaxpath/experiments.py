@@ -6,13 +6,12 @@ generations, seeds, the control-point sweep). :data:`PAPER_TABLES` holds the pap
 table values, written beside ours.
 
 Batching. ``GASettings`` and ``CostSettings`` are static under ``jit`` and the batch size is
-a shape, so each distinct ``(settings, batch size)`` compiles its own program (tens of
-seconds on a small CPU), while terrains of one grid shape, endpoints, seeds and strategies
-are traced and share it. :func:`reproduce` therefore runs the *whole grid* as one
-:func:`jaxpath.run` call per (terrain, ``n_init``) with all four strategies x all seeds in the
-batch and one cost setting throughout, so the number of compiled programs is the number of
-distinct ``n_init`` values (7 for the paper's sweep 5..11, 2 in quick mode), shared by both
-terrains. From those calls:
+a shape, so each distinct ``(settings, batch size)`` compiles its own program (seconds on a
+small CPU), while terrains of one grid shape, endpoints, seeds, strategies, ``n_init`` and
+the threshold are traced and share it (:func:`jaxpath.ga.program_settings`).
+:func:`reproduce` therefore runs the *whole grid* as one :func:`jaxpath.run` call per
+(terrain, ``n_init``) with all four strategies x all seeds in the batch and one cost setting
+throughout: every call runs the same compiled program. From those calls:
 
 - figures 3-6 (convergence) are the ``update`` runs at the setup's ``n_init``,
 - tables 1-2 are all four strategies at the setup's ``n_init``,
@@ -165,8 +164,8 @@ class Scale:
     Attributes:
       population, generations: GA sizes (paper: 200, 1000).
       seeds: independent seeds per strategy (paper: 10).
-      sweep: the ``n_init`` values of figures 7-8 (paper: 5..11). Each distinct value is one
-        compiled program; the setups' own ``n_init`` values are always added.
+      sweep: the ``n_init`` values of figures 7-8 (paper: 5..11); the setups' own ``n_init``
+        values are always added. All share one compiled program.
     """
 
     population: int
@@ -428,9 +427,9 @@ def control_point_sweep(
 ) -> Sweep:
     """Figures 7-8: best cost against the initial number of control points.
 
-    ``n_init`` is a static GA setting, so each value is one :func:`jaxpath.run` call (one
-    compiled program, reused by every terrain of the same grid shape and by any other call
-    with the same settings and batch size). Each call runs every strategy x every seed.
+    Each value is one :func:`jaxpath.run` call; ``n_init`` is traced, so all of them (and
+    every terrain of the same grid shape) run one compiled program. Each call runs every
+    strategy x every seed.
     With ``update`` (the paper's first experiments) only crossover changes a path's count.
 
     Args:

@@ -23,8 +23,8 @@ from jaxpath.cost import CostSettings, box, evaluate_population, normalise
 from jaxpath.cost import _bounds as cost_bounds
 from jaxpath.terrain import Terrain
 
-__all__ = ["DRAW_BLOCK", "STRATEGIES", "GASettings", "GAState", "Records", "init", "run_scan",
-           "step", "uniforms"]
+__all__ = ["DRAW_BLOCK", "STRATEGIES", "GASettings", "GAState", "Records", "init",
+           "program_settings", "run_scan", "step", "uniforms"]
 
 STRATEGIES = ("update", "random_insert_delete", "threshold_insert_delete",
               "random_insert_delete_update")
@@ -178,6 +178,13 @@ class GASettings:
         return optax.constant_schedule(1.0)
 
 
+def program_settings(gs: GASettings, cs: CostSettings) -> GASettings:
+    """``gs`` with the fields that :func:`init` takes traced (``n_init``, ``threshold``) set
+    to fixed values: the static settings of the compiled program, shared by every run that
+    differs only in those."""
+    return gs.replace(n_init=cs.min_points, threshold=None)
+
+
 def strategy_index(name: str) -> int:
     """Index of a strategy name in :data:`STRATEGIES` (a clear error for unknown names)."""
     if name not in STRATEGIES:
@@ -199,6 +206,7 @@ class GAState:
       key: the run's PRNG key (generation g draws from ``fold_in(key, g)``);
         ``generation``: generations done (int32 scalar).
       strategy: strategy index (int32 scalar), traced so strategies share a program.
+      threshold: ``threshold_insert_delete``'s threshold (int32 scalar, traced likewise).
       source, destination: ``(3,)``.
     """
 
@@ -211,6 +219,7 @@ class GAState:
     key: jax.Array
     generation: jax.Array
     strategy: jax.Array
+    threshold: jax.Array
     source: jax.Array
     destination: jax.Array
 
@@ -264,13 +273,22 @@ def init(
     cs: CostSettings,
     gs: GASettings,
     strategy: jax.Array | int = 0,
+    n_init: jax.Array | int | None = None,
+    threshold: jax.Array | int | None = None,
 ) -> GAState:
     """The initial population (traceable): ``n_init`` control points per path, interior
     x and y uniform over the terrain, z uniform in the feasible band; padding repeats the
-    destination."""
+    destination.
+
+    ``strategy``, ``n_init`` and ``threshold`` may be traced (default: ``gs``'s), so runs
+    that differ only in them share one compiled program (see :func:`program_settings`).
+    """
     k_xy, k_z, key = jax.random.split(key, 3)
     lo, hi = box(terrain, cs)
-    p, n_max, n = gs.population, cs.max_points, gs.n_init
+    p, n_max = gs.population, cs.max_points
+    n = jnp.asarray(gs.n_init if n_init is None else n_init, jnp.int32)
+    if threshold is None:
+        threshold = n if gs.threshold is None else gs.threshold
     xy = jax.random.uniform(k_xy, (p, n_max, 2), minval=lo[:2], maxval=hi[:2])
     u_z = jax.random.uniform(k_z, xy.shape[:-1])
     z = ops.band_z(u_z, terrain, xy[..., 0], xy[..., 1], cs.d_min, cs.d_max)
@@ -290,6 +308,7 @@ def init(
         key=key,
         generation=jnp.int32(0),
         strategy=jnp.asarray(strategy, jnp.int32),
+        threshold=jnp.asarray(threshold, jnp.int32),
         source=jnp.asarray(source, jnp.float32),
         destination=jnp.asarray(destination, jnp.float32),
     )
@@ -360,9 +379,8 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, dra
     # are mutated and scored again in blocks of RESCORE_BLOCK, as many blocks as needed:
     # at the paper's rates most generations mutate no child and skip this entirely.
     ev, kterms, kflags = _score(terrain, kids, kn, cs)
-    threshold = gs.n_init if gs.threshold is None else gs.threshold
     op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
-                     gs.mutation_rates()[state.strategy], threshold, gs.smooth_rate)
+                     gs.mutation_rates()[state.strategy], state.threshold, gs.smooth_rate)
     cap = gs.mutation_capacity()
     blk = min(cap, RESCORE_BLOCK)
     n_blocks = -(-cap // blk)

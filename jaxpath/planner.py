@@ -166,23 +166,27 @@ def _first(terrain: Terrain) -> Terrain:
     return jax.tree.map(lambda x: x[0], terrain)
 
 
-@jit(static_argnames=("cs", "gs", "batched_terrain"))
-def _init_batch(keys, terrain, src, dst, strategies, cs, gs, batched_terrain):
+def _init_runs(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs, batched_terrain):
     # lax.map, not vmap, over runs: every run is computed by the same per-run program
     # whatever the batch size, so run i of a batch is bit-identical to run i alone (a
     # vmapped batch changes XLA's vectorisation, and with it the rounding).
+    def one(key, t, strategy):
+        return ga.init(key, t, src, dst, cs, gs, strategy, n_init, threshold)
+
     if batched_terrain:
-        return jax.lax.map(lambda a: ga.init(a[0], a[1], src, dst, cs, gs, a[2]),
-                           (keys, terrain, strategies))
-    return jax.lax.map(lambda a: ga.init(a[0], terrain, src, dst, cs, gs, a[1]),
-                       (keys, strategies))
+        return jax.lax.map(lambda a: one(*a), (keys, terrain, strategies))
+    return jax.lax.map(lambda a: one(a[0], terrain, a[1]), (keys, strategies))
 
 
-@jit(static_argnames=("cs", "gs", "length", "batched_terrain"), donate_argnums=0)
-def _scan_batch(state, terrain, cs, gs, length, batched_terrain):
-    if batched_terrain:  # see _init_batch for why runs are mapped, not vmapped
+def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
+    if batched_terrain:  # see _init_runs for why runs are mapped, not vmapped
         return jax.lax.map(lambda a: ga.run_scan(a[0], a[1], cs, gs, length), (state, terrain))
     return jax.lax.map(lambda st: ga.run_scan(st, terrain, cs, gs, length), state)
+
+
+_init_batch = jit(_init_runs, static_argnames=("cs", "gs", "batched_terrain"))
+_scan_batch = jit(_scan_runs, static_argnames=("cs", "gs", "length", "batched_terrain"),
+                  donate_argnums=0)
 
 
 # Sharded over a mesh: every device runs the mapped program above on its block of runs
@@ -190,17 +194,18 @@ def _scan_batch(state, terrain, cs, gs, length, batched_terrain):
 
 
 @jit(static_argnames=("cs", "gs", "batched_terrain", "mesh"))
-def _init_sharded(keys, terrain, src, dst, strategies, cs, gs, batched_terrain, mesh):
-    f = functools.partial(_init_batch, cs=cs, gs=gs, batched_terrain=batched_terrain)
+def _init_sharded(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs,
+                  batched_terrain, mesh):
+    f = functools.partial(_init_runs, cs=cs, gs=gs, batched_terrain=batched_terrain)
     t_spec = P(RUNS) if batched_terrain else P()
-    return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec, P(), P(), P(RUNS)),
-                      out_specs=P(RUNS))(keys, terrain, src, dst, strategies)
+    return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec, P(), P(), P(RUNS), P(), P()),
+                      out_specs=P(RUNS))(keys, terrain, src, dst, strategies, n_init, threshold)
 
 
 @jit(static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
      donate_argnums=0)
 def _scan_sharded(state, terrain, cs, gs, length, batched_terrain, mesh):
-    f = functools.partial(_scan_batch, cs=cs, gs=gs, length=length,
+    f = functools.partial(_scan_runs, cs=cs, gs=gs, length=length,
                           batched_terrain=batched_terrain)
     t_spec = P(RUNS) if batched_terrain else P()
     return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec), out_specs=P(RUNS))(
@@ -381,6 +386,7 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         raise ValueError(f"chunk={chunk} must be >= 1")
     n = seeds.size
     mesh = run_mesh(devices, n)
+    program = ga.program_settings(gs, cs)  # n_init and threshold travel traced
 
     from jaxpath import io  # local: io imports this module's Result
 
@@ -411,13 +417,16 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         state = place(state)
     else:
         keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(_pad_runs(seeds, size)))
+        threshold = gs.n_init if gs.threshold is None else gs.threshold
         state = init(place(keys), terrain, on_device(jnp.asarray(src)),
-                     on_device(jnp.asarray(dst)), place(jnp.asarray(strat)), cs, gs, batched)
+                     on_device(jnp.asarray(dst)), place(jnp.asarray(strat)),
+                     on_device(jnp.int32(gs.n_init)), on_device(jnp.int32(threshold)), cs,
+                     program, batched)
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
     while done < gs.generations:
         length = min(chunk, gs.generations - done)
-        state, rec = scan(state, terrain, cs, gs, length, batched)
+        state, rec = scan(state, terrain, cs, program, length, batched)
         rec = to_host(rec)
         history.append(rec)
         done += length

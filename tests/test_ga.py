@@ -122,6 +122,20 @@ def test_second_run_with_same_shapes_does_not_recompile(batch):
     assert (planner._scan_batch._cache_size(), planner._init_batch._cache_size()) == before
 
 
+def test_n_init_and_threshold_share_one_program_and_take_effect():
+    gs = dataclasses.replace(GS, generations=30, strategy="threshold_insert_delete")
+    a = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=4), SEEDS)
+    sizes = planner._scan_batch._cache_size(), planner._init_batch._cache_size()
+    b = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=8), SEEDS)
+    assert (planner._scan_batch._cache_size(), planner._init_batch._cache_size()) == sizes
+    assert a.history.best_count[:, 0].max() <= 4 + 2  # a generation adds at most one point
+    assert b.history.best_count[:, 0].min() >= 7 - 2
+    # Threshold 8 = max_points only ever inserts, threshold 4 = min_points only deletes.
+    c = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=4), SEEDS)
+    assert (a.final.threshold == 4).all() and (b.final.threshold == 8).all()
+    assert b.final.counts.mean() > c.final.counts.mean()
+
+
 def test_strategies_share_one_program_and_differ():
     gs = dataclasses.replace(GS, generations=30)
     strategies = list(ga.STRATEGIES)
@@ -165,10 +179,12 @@ def test_save_load_and_resume_are_identical(batch, tmp_path):
 
     ck = tmp_path / "ck.npz"
     half = dataclasses.replace(GS)  # same settings; stop after the first chunk by hand
+    program = ga.program_settings(half, CS)
     state = planner._init_batch(jax.vmap(jax.random.PRNGKey)(jnp.asarray(SEEDS)), TERRAIN,
                                 jnp.asarray(SRC, jnp.float32), jnp.asarray(DST, jnp.float32),
-                                jnp.zeros(4, jnp.int32), CS, half, False)
-    state, rec = planner._scan_batch(state, TERRAIN, CS, half, 40, False)
+                                jnp.zeros(4, jnp.int32), jnp.int32(half.n_init),
+                                jnp.int32(half.n_init), CS, program, False)
+    state, rec = planner._scan_batch(state, TERRAIN, CS, program, 40, False)
     io.save_checkpoint(ck, state, [jax.device_get(rec)], np.asarray(SEEDS), np.zeros(4, int),
                        CS, half)
     resumed = jaxpath.run(TERRAIN, SRC, DST, CS, half, SEEDS, chunk=40, resume=ck)
