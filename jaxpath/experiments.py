@@ -38,6 +38,7 @@ import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import jax
@@ -184,6 +185,17 @@ FULL = Scale(population=200, generations=1000, seeds=10, sweep=tuple(range(5, 12
 QUICK = Scale(population=40, generations=200, seeds=2, sweep=(5, 8))
 
 #: The two terrains of section 4. Tune here, in one place.
+VECTORISED_COST: Mapping[str, Any] = MappingProxyType({"samples": 100, "margin": 2.5})
+"""jaxpath's vectorised mode, cost side (``CostSettings`` fields): the paper's S = 100 and a
+2.5-unit margin inside the band, so that paths feasible at S stay feasible between samples."""
+
+VECTORISED_GA: Mapping[str, Any] = MappingProxyType({
+    "offspring_pairs": 12, "strategy": "random_insert_delete_update",
+    "ranking": "feasible_first", "mutation_rate": 0.3, "smooth_rate": 0.5})
+"""jaxpath's vectorised mode, GA side (``GASettings`` fields): λ = 12 pairs a generation,
+insert/delete/update at rate 0.3 with half the mutations smoothing, feasible-first ranking.
+``scripts/quality.py`` measures it against the paper's mode (README, "Results")."""
+
 PAPER_SETUPS: tuple[PaperSetup, ...] = (
     PaperSetup(
         name="terrain1",

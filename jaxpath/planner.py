@@ -25,10 +25,11 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga
+from jaxpath.baseline import numpy_population_cost
 from jaxpath.compiler import jit
-from jaxpath.cost import CostSettings, check_population, evaluate, evaluate_population
+from jaxpath.cost import CostSettings, check_population, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
-from jaxpath.terrain import Terrain, height_at
+from jaxpath.terrain import Terrain
 
 try:  # jax >= 0.6
     from jax import shard_map as _shard_map
@@ -131,11 +132,7 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
             f"{name}={tuple(arr.tolist())} lies outside the terrain "
             f"(x in [{x0}, {x1}], y in [{y0}, {y1}])"
         )
-    if terrain.heights.ndim == 3:
-        ground = jax.vmap(height_at, in_axes=(0, None, None))(terrain, arr[0], arr[1])
-    else:
-        ground = height_at(terrain, arr[0], arr[1])
-    top = float(jnp.max(ground))
+    top = max(float(t.height(arr[0], arr[1])) for t in _each(terrain))
     if arr[2] <= top:
         raise ValueError(
             f"{name}={tuple(arr.tolist())} is not above the ground (height {top:.3f} there)"
@@ -145,18 +142,29 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
 
 def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
                           cs: CostSettings, stacklevel: int = 3) -> None:
-    """Warn when an endpoint itself violates the clearance band: then no path is feasible."""
-    probe = cs.replace(samples=3, min_points=4, max_points=4, margin=0.0)
+    """Warn when an endpoint itself violates the clearance band (of any terrain in a batch):
+    then no path is feasible. Scored with the NumPy cost, so nothing compiles."""
     pts = np.stack([np.repeat(src[None], 4, 0), np.repeat(dst[None], 4, 0)])
-    t = _first(terrain)
-    ev = evaluate(t, pts, np.full((2,), 4, np.int32), probe)
-    for name, f2, p in zip(("source", "destination"), np.asarray(ev.f2), (src, dst),
-                           strict=True):
-        if f2 > 0:
+    f2 = np.zeros(2)
+    for t in _each(terrain):
+        f2 = np.maximum(f2, numpy_population_cost(
+            np.asarray(t.heights), np.asarray(t.spacing), np.asarray(t.origin), pts,
+            np.full((2,), 4), d_min=cs.d_min, d_max=cs.d_max, min_angle_deg=cs.min_angle_deg,
+            samples=3, neighbourhood=cs.neighbourhood, weights=cs.weights, n_max=4)["f2"])
+    for name, f, p in zip(("source", "destination"), f2, (src, dst), strict=True):
+        if f > 0:
             warnings.warn(
                 f"{name}={tuple(float(v) for v in p)} is outside the clearance band "
                 f"[d_min={cs.d_min}, d_max={cs.d_max}] of the terrain near it: no path "
                 "from it can be feasible", stacklevel=stacklevel)
+
+
+def _each(terrain: Terrain) -> list[Terrain]:
+    """The terrains of a batch (or the terrain itself), on the host."""
+    if terrain.heights.ndim == 2:
+        return [terrain]
+    host = jax.device_get(terrain)
+    return [jax.tree.map(lambda x, i=i: x[i], host) for i in range(host.heights.shape[0])]
 
 
 def _first(terrain: Terrain) -> Terrain:
@@ -184,7 +192,7 @@ def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
     return jax.lax.map(lambda st: ga.run_scan(st, terrain, cs, gs, length), state)
 
 
-_init_batch = jit(_init_runs, static_argnames=("cs", "gs", "batched_terrain"))
+_init_batch = jit(_init_runs, once=True, static_argnames=("cs", "gs", "batched_terrain"))
 _scan_batch = jit(_scan_runs, static_argnames=("cs", "gs", "length", "batched_terrain"),
                   donate_argnums=0)
 
@@ -193,7 +201,7 @@ _scan_batch = jit(_scan_runs, static_argnames=("cs", "gs", "length", "batched_te
 # (shard_map: no collectives, so a run's numbers do not depend on the device count).
 
 
-@jit(static_argnames=("cs", "gs", "batched_terrain", "mesh"))
+@jit(once=True, static_argnames=("cs", "gs", "batched_terrain", "mesh"))
 def _init_sharded(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs,
                   batched_terrain, mesh):
     f = functools.partial(_init_runs, cs=cs, gs=gs, batched_terrain=batched_terrain)
@@ -264,7 +272,7 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     return int(math.ceil(need / 1000) * 1000)
 
 
-@jit(static_argnames=("cs", "batched_terrain"))
+@jit(once=True, static_argnames=("cs", "batched_terrain"))
 def _evaluate_each(terrain, points, counts, cs, batched_terrain):
     """Row i of ``points`` ``(B, n_max, 3)`` on terrain i of a batch (or all on one terrain)."""
     t_axis = 0 if batched_terrain else None

@@ -106,18 +106,6 @@ def _dense_curve(ctrl: np.ndarray, samples: int = PATH_SAMPLES) -> np.ndarray:
     return spline.basis_matrix(ctrl.shape[0], samples) @ ctrl
 
 
-def _bilinear(x: np.ndarray, y: np.ndarray, gx, gy, h) -> np.ndarray:
-    """Bilinear terrain height at world ``(x, y)`` (numpy; clamped like ``height_at``)."""
-    ny, nx = h.shape
-    fx = np.clip((x - gx[0]) / (gx[1] - gx[0]), 0.0, nx - 1.0)
-    fy = np.clip((y - gy[0]) / (gy[1] - gy[0]), 0.0, ny - 1.0)
-    ix = np.clip(np.floor(fx), 0, nx - 2).astype(int)
-    iy = np.clip(np.floor(fy), 0, ny - 2).astype(int)
-    tx, ty = fx - ix, fy - iy
-    return ((h[iy, ix] * (1 - tx) + h[iy, ix + 1] * tx) * (1 - ty)
-            + (h[iy + 1, ix] * (1 - tx) + h[iy + 1, ix + 1] * tx) * ty)
-
-
 def _hillshade(h: np.ndarray, spacing: float = 1.0) -> np.ndarray:
     """RGB(A) of ``h`` coloured by the terrain colormap and lit from the north-west."""
     ls = LightSource(azdeg=315, altdeg=45)
@@ -344,7 +332,7 @@ def plot_plan_profile(
 
     seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
     s = np.r_[0.0, np.cumsum(seg)]
-    ground = _bilinear(dense[:, 0], dense[:, 1], gx, gy, h)
+    ground = terrain.height(dense[:, 0], dense[:, 1])
     base = min(float(ground.min()), float(h.min()))
     ax_prof.fill_between(s, base, ground, color="#8c6d46", alpha=0.55, lw=0, label="ground")
     ax_prof.fill_between(s, ground + d_min, ground + d_max, color="#2ca02c", alpha=0.18, lw=0,

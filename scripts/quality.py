@@ -1,4 +1,5 @@
-"""Issue-3 quality check: feasibility on the dense re-check and length, paper vs vectorised mode.
+"""Issue-3 quality check: feasibility on the dense re-check, length and wall time, paper mode
+against jaxpath's vectorised mode.
 
     python scripts/quality.py [--runs 20] [--generations 1000] [--json]
 
@@ -7,12 +8,13 @@ Both modes plan on the paper's hill terrain (``jaxpath.experiments.PAPER_SETUPS`
 paper's d_min 5, d_max 30, angle 120 and 5..16 control points:
 
 * paper mode: population 200, λ = 1, ``update``, weighted ranking, S = 100, no margin;
-* vectorised mode: λ = 32, ``random_insert_delete_update`` at mutation rate 0.3 with half
-  the mutations smoothing, feasible-first ranking, S = 300 and a 2-unit margin (see README,
-  "What jaxpath decides where the paper is silent").
+* vectorised mode: ``jaxpath.experiments.VECTORISED_COST`` and ``VECTORISED_GA`` (λ = 12,
+  feasible-first ranking, smoothing, S = 100, a 2.5-unit margin).
 
-"Shortest feasible" is the shortest dense-feasible best path either mode found; the excess
-length of a mode is its dense-feasible paths' mean length over that, minus one.
+Each mode runs two batches of ``--runs`` seeds: seeds 0.. (the first call, compile
+included) and the next ``--runs`` seeds (warm: the same compiled program). "Shortest
+feasible" is the shortest dense-feasible best path of any run; a mode's excess length is the
+mean length of its dense-feasible best paths over that, minus one.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import time
 import numpy as np
 
 import jaxpath
-from jaxpath.experiments import PAPER_SETUPS, paper_terrains
+from jaxpath.experiments import PAPER_SETUPS, VECTORISED_COST, VECTORISED_GA, paper_terrains
 
 
 def main() -> None:
@@ -40,46 +42,50 @@ def main() -> None:
     src = (2.0, 2.0, float(h(2.0, 2.0)) + 17.5)
     dst = (125.0, 125.0, float(h(125.0, 125.0)) + 17.5)
     base = dict(d_min=5.0, d_max=30.0, min_angle_deg=120.0, min_points=5, max_points=16)
+    gen = dict(generations=a.generations, n_init=setup.n_init)
     modes = {
-        "paper (λ=1)": (
-            jaxpath.CostSettings(**base, samples=100),
-            jaxpath.GASettings(generations=a.generations, strategy="update", n_init=setup.n_init),
-        ),
-        "vectorised (λ=32)": (
-            jaxpath.CostSettings(**base, samples=300, margin=2.0),
-            jaxpath.GASettings(generations=a.generations, offspring_pairs=32,
-                               strategy="random_insert_delete_update", n_init=setup.n_init,
-                               ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5),
-        ),
+        "paper (λ=1)": (jaxpath.CostSettings(**base, samples=100),
+                        jaxpath.GASettings(**gen, strategy="update")),
+        f"vectorised (λ={VECTORISED_GA['offspring_pairs']})": (
+            jaxpath.CostSettings(**base, **VECTORISED_COST),
+            jaxpath.GASettings(**gen, **VECTORISED_GA)),
     }
-    results = {}
+    results: dict[str, list[tuple[jaxpath.Result, float]]] = {}
     for name, (cs, gs) in modes.items():
-        t0 = time.perf_counter()
-        r = jaxpath.run(terrain, src, dst, cs, gs, seeds=range(a.runs))
-        results[name] = (r, time.perf_counter() - t0)
-    lengths = np.concatenate([r.dense[r.dense_feasible, 3] for r, _ in results.values()])
+        results[name] = []
+        for first in (0, a.runs):  # cold (compiles), then warm
+            t0 = time.perf_counter()
+            r = jaxpath.run(terrain, src, dst, cs, gs, seeds=range(first, first + a.runs))
+            results[name].append((r, time.perf_counter() - t0))
+    lengths = np.concatenate([r.dense[r.dense_feasible, 3]
+                              for batches in results.values() for r, _ in batches])
     shortest = float(lengths.min()) if lengths.size else float("nan")
     report = {"shortest_feasible": shortest, "runs": a.runs, "generations": a.generations,
               "modes": {}}
-    for name, (r, wall) in results.items():
-        ok = r.dense_feasible
-        excess = float(r.dense[ok, 3].mean() / shortest - 1) if ok.any() else float("nan")
+    for name, batches in results.items():
+        ok = np.concatenate([r.dense_feasible for r, _ in batches])
+        dense_len = np.concatenate([r.dense[:, 3] for r, _ in batches])
         report["modes"][name] = {
-            "feasible_at_S": float(r.feasible.mean()),
+            "feasible_at_S": float(np.concatenate([r.feasible for r, _ in batches]).mean()),
             "dense_feasible": float(ok.mean()),
-            "mean_excess_length": excess,
-            "wall_s": wall,
-            "dense_samples": r.dense_samples,
+            "dense_feasible_per_batch": [float(r.dense_feasible.mean()) for r, _ in batches],
+            "mean_excess_length": float(dense_len[ok].mean() / shortest - 1)
+            if ok.any() else float("nan"),
+            "wall_first_s": batches[0][1],
+            "wall_warm_s": batches[1][1],
+            "dense_samples": batches[0][0].dense_samples,
         }
     if a.json:
         print(json.dumps(report, indent=2))
         return
-    print(f"{a.runs} runs x {a.generations} generations; shortest dense-feasible path "
+    print(f"2 x {a.runs} runs x {a.generations} generations; shortest dense-feasible path "
           f"{shortest:.2f} (straight line {np.linalg.norm(np.subtract(dst, src)):.2f})")
-    print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'excess len':>11s} {'wall s':>8s}")
+    print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'excess len':>11s} "
+          f"{'first s':>8s} {'warm s':>7s}")
     for name, m in report["modes"].items():
         print(f"{name:20s} {m['feasible_at_S']:10.0%} {m['dense_feasible']:8.0%} "
-              f"{m['mean_excess_length']:11.2%} {m['wall_s']:8.1f}")
+              f"{m['mean_excess_length']:11.2%} {m['wall_first_s']:8.1f} "
+              f"{m['wall_warm_s']:7.1f}")
 
 
 if __name__ == "__main__":

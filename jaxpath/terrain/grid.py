@@ -113,9 +113,23 @@ class Terrain:
         x0, x1, y0, y1 = self.extent
         return bool(x0 <= x <= x1 and y0 <= y <= y1)
 
-    def height(self, x, y) -> jax.Array:
-        """Bilinear height at world ``(x, y)``; see :func:`height_at`."""
-        return height_at(self, x, y)
+    def height(self, x, y) -> np.ndarray:
+        """Bilinear height at world ``(x, y)`` on the host (NumPy float64, any matching
+        shapes; clamped like :func:`height_at`, the traceable form). Host checks and plots
+        use this one, so they compile nothing."""
+        h = np.asarray(self.heights, np.float64)
+        if h.ndim != 2:
+            raise ValueError(f"height needs one terrain; got heights of shape {h.shape}")
+        ny, nx = h.shape
+        (ox, oy), (dx, dy) = np.asarray(self.origin, np.float64), np.asarray(self.spacing,
+                                                                             np.float64)
+        fx = np.clip((np.asarray(x, np.float64) - ox) / dx, 0.0, nx - 1.0)
+        fy = np.clip((np.asarray(y, np.float64) - oy) / dy, 0.0, ny - 1.0)
+        ix = np.clip(np.floor(fx), 0, nx - 2).astype(np.int64)
+        iy = np.clip(np.floor(fy), 0, ny - 2).astype(np.int64)
+        tx, ty = fx - ix, fy - iy
+        return ((h[iy, ix] * (1 - tx) + h[iy, ix + 1] * tx) * (1 - ty)
+                + (h[iy + 1, ix] * (1 - tx) + h[iy + 1, ix + 1] * tx) * ty)
 
 
 def grid_coords(terrain: Terrain, x: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.Array]:
