@@ -20,6 +20,10 @@ file by its absolute path).
 
 Errors in the arguments, the config file or the terrain file print one line,
 ``jaxpath: error: ...``, on stderr and exit with status 2.
+
+``plan`` and ``reproduce`` keep JAX's persistent compilation cache in
+``~/.cache/jaxpath/xla`` (``$JAXPATH_CACHE_DIR``; empty turns it off; see
+:func:`jaxpath.compiler.use_cache`), so a repeated plan loads its programs.
 """
 
 from __future__ import annotations
@@ -969,6 +973,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
+            if ns.command in ("plan", "reproduce"):
+                from jaxpath.compiler import use_cache
+
+                use_cache()  # repeated plans load their compiled programs
             if ns.command == "plan":
                 return _plan(ns, settings_fields())
             if ns.command == "reproduce":

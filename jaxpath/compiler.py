@@ -11,13 +11,15 @@ and it only changes the order of float sums (every reference test holds either w
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import jax
 import jaxlib
 
-__all__ = ["COMPILER_OPTIONS", "ONCE_OPTIONS", "jit"]
+__all__ = ["COMPILER_OPTIONS", "ONCE_OPTIONS", "jit", "use_cache"]
 
 
 def _options() -> dict[str, str]:
@@ -51,3 +53,29 @@ def jit(fn: Callable | None = None, *, once: bool = False, **kwargs: Any) -> Cal
         return functools.partial(jit, once=once, **kwargs)
     options = ONCE_OPTIONS if once else COMPILER_OPTIONS
     return jax.jit(fn, compiler_options=options or None, **kwargs)
+
+
+def use_cache(path: str | Path | None = None) -> Path | None:
+    """Turn on JAX's persistent compilation cache, so a later process with the same settings
+    and shapes loads its programs instead of compiling them (the command line does this).
+
+    ``path``: the folder; default ``$JAXPATH_CACHE_DIR``, else ``$XDG_CACHE_HOME/jaxpath/xla``
+    (``~/.cache/jaxpath/xla``). ``JAXPATH_CACHE_DIR=""`` turns the cache off, and a cache
+    folder the user already configured in JAX is kept. Call it before the first compile.
+    Returns the folder in use, or None when off.
+    """
+    current = jax.config.jax_compilation_cache_dir
+    if current:
+        return Path(current)
+    if path is None:
+        env = os.environ.get("JAXPATH_CACHE_DIR")
+        if env == "":
+            return None
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        path = env or base / "jaxpath" / "xla"
+    path = Path(path).expanduser()
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    # Programs that compile in under half a second are not worth a file.
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return path

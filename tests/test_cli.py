@@ -342,3 +342,20 @@ def test_console_script_help():
                        timeout=120, env=env)
     assert p.returncode == 2
     assert p.stderr.startswith("jaxpath: error:") and "Traceback" not in p.stderr
+
+
+def test_plan_fills_the_compilation_cache_and_reuses_it(tmp_path):
+    cache = tmp_path / "cache"
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "JAXPATH_CACHE_DIR": str(cache)}
+    cmd = [sys.executable, "-m", "jaxpath", "plan", *SMALL, "--no-progress"]
+    first = subprocess.run([*cmd, "--out", str(tmp_path / "a")], capture_output=True,
+                           text=True, timeout=600, env=env)
+    assert first.returncode == 0, first.stderr
+    entries = sorted(p.name for p in cache.iterdir())
+    assert entries  # the GA's programs compile for longer than the 0.5 s threshold
+    second = subprocess.run([*cmd, "--out", str(tmp_path / "b")], capture_output=True,
+                            text=True, timeout=600, env=env)
+    assert second.returncode == 0, second.stderr
+    assert sorted(p.name for p in cache.iterdir()) == entries  # loaded, nothing new
+    for name in ("path.csv", "curve.csv"):
+        assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text()
