@@ -6,7 +6,8 @@ and writes the result, CSV tables and plots. Every :class:`~jaxpath.CostSettings
 :class:`~jaxpath.GASettings` field is a flag (generated from the dataclasses, so new
 settings appear automatically), and a TOML file can hold any of them::
 
-    jaxpath plan                                   # default terrain and settings
+    jaxpath plan                                   # default terrain, vectorised mode
+    jaxpath plan --mode paper                      # the paper's steady-state GA
     jaxpath plan --terrain midpoint --seeds 8 --generations 500
     jaxpath plan --terrain dem.npz --source 10 10 --destination 300 200 --d-max 60
     jaxpath plan --config plan.toml --population 100   # flags override the file
@@ -306,6 +307,15 @@ def _nonneg_int(v: Any) -> int:
     return n
 
 
+MODES = ("vectorised", "paper")
+
+
+def _mode(v: Any) -> str:
+    if v not in MODES:
+        raise ValueError(f"must be one of {MODES}, got {v!r}")
+    return str(v)
+
+
 _positive_int.__name__ = "int"
 _nonneg_int.__name__ = "int"
 
@@ -340,6 +350,11 @@ def _plan_options() -> list[_Option]:
         _Option("altitude", ("--altitude",), _number(float),
                 "height above the ground of an endpoint given without Z (default 15)",
                 {"metavar": "FLOAT"}),
+        _Option("mode", ("--mode",), _mode,
+                "'vectorised' (default: jaxpath's safe mode, jaxpath.experiments.VECTORISED_COST "
+                "and VECTORISED_GA: 12 pairs a generation, feasible-first ranking, smoothing, "
+                "a 2.5 margin inside the band) or 'paper' (the paper's steady-state GA); "
+                "settings flags and the config override either", {"metavar": "vectorised|paper"}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
                 "kept (default 4)", {"metavar": "N"}),
@@ -359,7 +374,8 @@ def _plan_options() -> list[_Option]:
 _PLAN_DEFAULTS: dict[str, Any] = {
     "terrain": "hill", "terrain_seed": None, "size": None, "height_range": None,
     "spacing": None, "height_scale": 1.0, "source": None, "destination": None,
-    "altitude": None, "seeds": 4, "first_seed": 0, "chunk": None, "out": "out/plan",
+    "altitude": None, "mode": "vectorised", "seeds": 4, "first_seed": 0, "chunk": None,
+    "out": "out/plan",
     "progress": True,
 }
 
@@ -826,6 +842,11 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                             altitude)
 
     values: dict[str, dict[str, Any]] = {"cost": dict(setup.cost), "ga": dict(setup.ga)}
+    if plan["mode"] == "vectorised":
+        from jaxpath.experiments import VECTORISED_COST, VECTORISED_GA
+
+        values["cost"].update(VECTORISED_COST)
+        values["ga"].update(VECTORISED_GA)
     for section in ("cost", "ga"):
         values[section].update(config[section])
     for f in fields:
@@ -846,7 +867,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                 is not None}),
             **({k: plan[k] for k in ("spacing", "height_scale") if plan[k] is not None}),
             "source": list(source), "destination": list(destination),
-            "altitude": altitude, "seeds": plan["seeds"], "first_seed": plan["first_seed"],
+            "altitude": altitude, "mode": plan["mode"], "seeds": plan["seeds"],
+            "first_seed": plan["first_seed"],
             "out": str(out), "progress": plan["progress"],
             **({"chunk": plan["chunk"]} if plan["chunk"] is not None else {}),
         },

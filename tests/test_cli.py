@@ -169,6 +169,24 @@ def test_config_honoured_and_flags_override(tmp_path):
     np.testing.assert_allclose(eff["plan"]["source"], [2, 2, z], atol=1e-4)
 
 
+def test_mode_sets_the_defaults_and_flags_override_it():
+    from jaxpath.experiments import VECTORISED_COST, VECTORISED_GA
+
+    modes = {}
+    for mode in ("vectorised", "paper"):
+        rc, stdout, stderr = _main(["plan", "--mode", mode, "--dry-run", "--size", "33"])
+        assert rc == 0, stderr
+        modes[mode] = tomllib.loads(stdout)
+    vec, paper = modes["vectorised"], modes["paper"]
+    assert vec["plan"]["mode"] == "vectorised"
+    assert {k: vec["cost"][k] for k in VECTORISED_COST} == dict(VECTORISED_COST)
+    assert {k: vec["ga"][k] for k in VECTORISED_GA} == dict(VECTORISED_GA)
+    assert paper["cost"]["margin"] == 0.0 and paper["ga"]["offspring_pairs"] == 1
+    assert paper["ga"]["ranking"] == "weighted" and paper["ga"]["strategy"] == "update"
+    rc, stdout, _ = _main(["plan", "--dry-run", "--size", "33", "--margin", "1"])
+    assert tomllib.loads(stdout)["cost"]["margin"] == 1.0  # a flag over the mode
+
+
 def test_every_settings_field_is_a_flag():
     rc, stdout, _ = _main(["plan", "--help"])
     assert rc == 0
@@ -202,6 +220,7 @@ BAD_TOML = "[ga]\npopulation = = 3\n"
     (["--n-init", "40"], "n_init"),
     (["--terrain", "midpoint", "--size", "30"], "midpoint size"),
     (["--nonsense"], "unrecognized"),
+    (["--mode", "fast"], "--mode"),
 ])
 def test_bad_arguments_one_line(tmp_path, capsys, extra, needle):
     (tmp_path / "bad.toml").write_text(BAD_TOML)
