@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -71,10 +72,15 @@ def use_cache(path: str | Path | None = None) -> Path | None:
         env = os.environ.get("JAXPATH_CACHE_DIR")
         if env == "":
             return None
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-        path = env or base / "jaxpath" / "xla"
-    path = Path(path).expanduser()
-    path.mkdir(parents=True, exist_ok=True)
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        path = env or (Path(xdg) if xdg else Path("~/.cache")) / "jaxpath" / "xla"
+    try:
+        path = Path(path).expanduser()
+        path.mkdir(parents=True, exist_ok=True)
+    except (OSError, RuntimeError) as e:  # no home, read-only: plan without the cache
+        warnings.warn(f"no compilation cache ({e}); set JAXPATH_CACHE_DIR to a writable "
+                      "folder, or to empty to silence this", stacklevel=2)
+        return None
     jax.config.update("jax_compilation_cache_dir", str(path))
     # Programs that compile in under half a second are not worth a file.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)

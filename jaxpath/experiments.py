@@ -184,7 +184,6 @@ FULL = Scale(population=200, generations=1000, seeds=10, sweep=tuple(range(5, 12
 #: tables need anyway (each further point is one more compiled program, ~10 s on 2 cores).
 QUICK = Scale(population=40, generations=200, seeds=2, sweep=(5, 8))
 
-#: The two terrains of section 4. Tune here, in one place.
 VECTORISED_COST: Mapping[str, Any] = MappingProxyType({"samples": 100, "margin": 2.5})
 """jaxpath's vectorised mode, cost side (``CostSettings`` fields): the paper's S = 100 and a
 2.5-unit margin inside the band, so that paths feasible at S stay feasible between samples."""
@@ -196,6 +195,7 @@ VECTORISED_GA: Mapping[str, Any] = MappingProxyType({
 insert/delete/update at rate 0.3 with half the mutations smoothing, feasible-first ranking.
 ``scripts/quality.py`` measures it against the paper's mode (README, "Results")."""
 
+#: The two terrains of section 4. Tune here, in one place.
 PAPER_SETUPS: tuple[PaperSetup, ...] = (
     PaperSetup(
         name="terrain1",

@@ -23,8 +23,8 @@ from jaxpath.cost import CostSettings, box, evaluate_population, normalise
 from jaxpath.cost import _bounds as cost_bounds
 from jaxpath.terrain import Terrain
 
-__all__ = ["DRAW_BLOCK", "STRATEGIES", "GASettings", "GAState", "Records", "init",
-           "program_settings", "run_scan", "step", "uniforms"]
+__all__ = ["DRAW_BLOCK", "RESCORE_BLOCK", "STRATEGIES", "GASettings", "GAState", "Records",
+           "init", "program_settings", "run_scan", "step", "uniforms"]
 
 STRATEGIES = ("update", "random_insert_delete", "threshold_insert_delete",
               "random_insert_delete_update")
@@ -147,6 +147,10 @@ class GASettings:
         """A copy with ``changes`` applied (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    def effective_threshold(self) -> int:
+        """``threshold``, or ``n_init`` where it is None."""
+        return self.n_init if self.threshold is None else self.threshold
+
     def mutation_capacity(self) -> int:
         """Children mutated at most per generation (static): all ``2λ`` for small λ, else
         the mean plus six standard deviations of the binomial draw at the highest rate.
@@ -179,10 +183,10 @@ class GASettings:
 
 
 def program_settings(gs: GASettings, cs: CostSettings) -> GASettings:
-    """``gs`` with the fields that :func:`init` takes traced (``n_init``, ``threshold``) set
-    to fixed values: the static settings of the compiled program, shared by every run that
-    differs only in those."""
-    return gs.replace(n_init=cs.min_points, threshold=None)
+    """``gs`` with the fields that runs carry traced (``strategy``, ``n_init``,
+    ``threshold``) set to fixed values: the static settings of the compiled program, shared
+    by every run that differs only in those."""
+    return gs.replace(strategy=STRATEGIES[0], n_init=cs.min_points, threshold=None)
 
 
 def strategy_index(name: str) -> int:
@@ -288,7 +292,7 @@ def init(
     p, n_max = gs.population, cs.max_points
     n = jnp.asarray(gs.n_init if n_init is None else n_init, jnp.int32)
     if threshold is None:
-        threshold = n if gs.threshold is None else gs.threshold
+        threshold = n if gs.threshold is None else gs.threshold  # n may be traced
     xy = jax.random.uniform(k_xy, (p, n_max, 2), minval=lo[:2], maxval=hi[:2])
     u_z = jax.random.uniform(k_z, xy.shape[:-1])
     z = ops.band_z(u_z, terrain, xy[..., 0], xy[..., 1], cs.d_min, cs.d_max)

@@ -29,7 +29,9 @@ __all__ = [
     "write_atomic",
 ]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: ``GAState.threshold``, and generation g draws from ``fold_in(key, g)`` (1 split the key
+every generation): files of version 1 are refused with a clear error."""
 
 
 def write_atomic(path: str | Path, write) -> Path:

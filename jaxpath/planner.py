@@ -160,7 +160,7 @@ def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
 
 
 def _each(terrain: Terrain) -> list[Terrain]:
-    """The terrains of a batch (or the terrain itself), on the host."""
+    """The terrains of a batch (or the terrain itself); a batch's on the host."""
     if terrain.heights.ndim == 2:
         return [terrain]
     host = jax.device_get(terrain)
@@ -168,10 +168,8 @@ def _each(terrain: Terrain) -> list[Terrain]:
 
 
 def _first(terrain: Terrain) -> Terrain:
-    """The first terrain of a batch (or the terrain itself)."""
-    if terrain.heights.ndim == 2:
-        return terrain
-    return jax.tree.map(lambda x: x[0], terrain)
+    """The first terrain of a batch (or the terrain itself), on the host."""
+    return _each(terrain)[0]
 
 
 def _init_runs(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs, batched_terrain):
@@ -335,7 +333,7 @@ def run(
     resume: str | Path | None = None,
     devices: int | Sequence[jax.Device] | None = None,
 ) -> Result:
-    """Run the GA for a batch of seeds as one compiled, vmapped program.
+    """Run the GA for a batch of seeds as one compiled program (runs mapped with ``lax.map``).
 
     Args:
       terrain: a :class:`Terrain`, or a batch of same-shaped terrains (leaves stacked on a
@@ -425,11 +423,10 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         state = place(state)
     else:
         keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(_pad_runs(seeds, size)))
-        threshold = gs.n_init if gs.threshold is None else gs.threshold
         state = init(place(keys), terrain, on_device(jnp.asarray(src)),
                      on_device(jnp.asarray(dst)), place(jnp.asarray(strat)),
-                     on_device(jnp.int32(gs.n_init)), on_device(jnp.int32(threshold)), cs,
-                     program, batched)
+                     on_device(jnp.int32(gs.n_init)),
+                     on_device(jnp.int32(gs.effective_threshold())), cs, program, batched)
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
     while done < gs.generations:

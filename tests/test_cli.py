@@ -378,3 +378,23 @@ def test_plan_fills_the_compilation_cache_and_reuses_it(tmp_path):
     assert sorted(p.name for p in cache.iterdir()) == entries  # loaded, nothing new
     for name in ("path.csv", "curve.csv"):
         assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text()
+
+
+def test_an_unwritable_cache_folder_warns_and_plans_without_it(tmp_path, monkeypatch):
+    import jax
+
+    from jaxpath import compiler
+
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", None)
+    try:
+        blocker = tmp_path / "file"
+        blocker.write_text("not a folder")
+        monkeypatch.setenv("JAXPATH_CACHE_DIR", str(blocker / "cache"))
+        with pytest.warns(UserWarning, match="no compilation cache"):
+            assert compiler.use_cache() is None
+        assert jax.config.jax_compilation_cache_dir is None
+        monkeypatch.setenv("JAXPATH_CACHE_DIR", "")
+        assert compiler.use_cache() is None  # off
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
