@@ -45,7 +45,6 @@ import jax
 import numpy as np
 
 import jaxpath
-from jaxpath import plotting
 from jaxpath import terrain as terrain_mod
 from jaxpath.cost import CostSettings
 from jaxpath.ga import STRATEGIES, GASettings
@@ -660,6 +659,8 @@ def _feasibility_word(result: Result, i: int) -> str:
 
 def _sweep_figure(sweep: Sweep, title: str):
     """Two panels against ``n_init``: the best path's cost and its length."""
+    from jaxpath import plotting  # matplotlib only where a figure is drawn
+
     fig = plotting._new_figure((11.0, 5.0))
     ax_c, ax_l = fig.subplots(1, 2)
     ns = np.asarray(sweep.n_values)
@@ -705,6 +706,8 @@ def _sweep_figure(sweep: Sweep, title: str):
 
 
 def _two_panel(setups, draw, title: str, figsize=(11.0, 4.2)):
+    from jaxpath import plotting
+
     fig = plotting._new_figure(figsize)
     axes = fig.subplots(1, len(setups), squeeze=False)[0]
     for ax, s in zip(axes, setups, strict=True):
@@ -751,6 +754,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, progress: bool = False
       ``{key: path}`` of everything written (keys ``fig2`` .. ``fig10b``, ``tables_md``,
       ``tables_csv``, ``summary``).
     """
+    from jaxpath import plotting
+
     t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
