@@ -173,7 +173,8 @@ class Evaluation:
       feasible: ``(N,)`` bool, f1 = f2 = f3 = 0.
       sample_cost: ``(N, S)`` per-sample hard-constraint cost (bounds-normalised, weighted,
         length excluded), from which the mutations' segment costs are summed.
-      curve: ``(N, S, 3)`` the curve samples.
+      planes: ``(3, N, S)`` the curve samples, coordinate-major (the cost's own layout;
+        :attr:`curve` is the point-major view).
     """
 
     f1: jax.Array
@@ -186,7 +187,12 @@ class Evaluation:
     cost: jax.Array
     feasible: jax.Array
     sample_cost: jax.Array
-    curve: jax.Array
+    planes: jax.Array
+
+    @property
+    def curve(self) -> jax.Array:
+        """``(N, S, 3)`` the curve samples (leading batch axes kept)."""
+        return jnp.moveaxis(self.planes, -3, -1)
 
     def terms(self) -> jax.Array:
         """``(N, 4)`` raw f1, f2, f3, f4."""
@@ -444,7 +450,7 @@ def evaluate_population(
         cost=jnp.sum(normalised * w, axis=-1),  # not a dot: batched dots round differently
         feasible=(f1 == 0) & (f2 == 0) & (f3 == 0),
         sample_cost=sample_cost,
-        curve=jnp.moveaxis(c, 0, -1),
+        planes=c,
     )
 
 

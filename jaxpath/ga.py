@@ -405,7 +405,8 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, dra
                 noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
                 lower=lo, upper=hi, min_points=cs.min_points,
             )
-        )(u_child[sel, 2:], kids[sel], kn[sel], ev.sample_cost[sel], ev.curve[sel],
+        )(u_child[sel, 2:], kids[sel], kn[sel], ev.sample_cost[sel],
+          jnp.moveaxis(ev.planes[:, sel], 0, -1),
           segs[kn[sel] - cs.min_points], op[sel])
         _, m_terms, m_flags = _score(terrain, m_pts, m_n, cs)
         # Only positions < n_mut write: later ones are unmutated or clamped duplicates.

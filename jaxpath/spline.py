@@ -101,6 +101,14 @@ def basis_table(min_points: int, max_points: int, samples: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
+def basis_table_t(min_points: int, max_points: int, samples: int) -> np.ndarray:
+    """:func:`basis_table` with the last two axes swapped: ``(K, max_points, samples)``."""
+    out = np.ascontiguousarray(np.swapaxes(basis_table(min_points, max_points, samples), 1, 2))
+    out.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
 def segment_table(min_points: int, max_points: int, samples: int) -> np.ndarray:
     """Sample-to-segment index for every count, shape ``(max_points - min_points + 1, samples)``."""
     out = np.stack([sample_segments(n, samples) for n in range(min_points, max_points + 1)])
@@ -147,16 +155,18 @@ def curve_xyz(
       points: ``(N, max_points, 3)`` control points.
       counts: ``(N,)`` int, each in ``[min_points, max_points]``.
     """
-    # One contiguous (S, n_max) basis block per individual, then a matrix-vector product per
-    # coordinate: on the CPU this beats gathering the 4 supporting points per sample.
-    basis = jnp.asarray(basis_table(min_points, max_points, samples))[counts - min_points]
+    # The basis is stored sample-minor, (n_max, S) per count: each coordinate is then a
+    # 16-term sum of contiguous S-vectors that XLA fuses with the gather of the basis block
+    # (a batched einsum runs as N small dots, 5x slower on the CPU).
+    basis = jnp.asarray(basis_table_t(min_points, max_points, samples))[counts - min_points]
     s = jnp.arange(samples)[None, :]
+    valid = jnp.arange(max_points) < counts[:, None]
     planes = []
     for d in range(3):  # per coordinate plane: contiguous (N, S) results
         p = points[..., d]  # (N, n_max); padding rows meet exact zeros in the basis
         src, dst = p[:, :1], jnp.take_along_axis(p, (counts - 1)[:, None], axis=1)
-        rel = jnp.where(jnp.arange(max_points) < counts[:, None], p - src, 0.0)
-        acc = jnp.einsum("nsk,nk->ns", basis, rel, precision=jax.lax.Precision.HIGHEST)
+        rel = jnp.where(valid, p - src, 0.0)
+        acc = jnp.sum(basis * rel[:, :, None], axis=1)
         # The clamped ends are exact: the relative form would round dst - src + src.
         planes.append(jnp.where(s == 0, src, jnp.where(s == samples - 1, dst, acc + src)))
     return jnp.stack(planes)

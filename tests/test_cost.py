@@ -104,7 +104,9 @@ def oracle(points, counts, s: CostSettings, heights=HEIGHTS):
 
 
 def as_np(e: C.Evaluation) -> dict[str, np.ndarray]:
-    return {f: np.asarray(getattr(e, f)) for f in C.Evaluation.__dataclass_fields__}
+    """Every field, each leading with N (the curve point-major rather than as planes)."""
+    fields = [f for f in C.Evaluation.__dataclass_fields__ if f != "planes"] + ["curve"]
+    return {f: np.asarray(getattr(e, f)) for f in fields}
 
 
 # ---------------------------------------------------------------------------------------------
