@@ -240,14 +240,19 @@ def check_population(points, counts, settings: CostSettings) -> None:
     c = np.asarray(counts)
     if not np.issubdtype(c.dtype, np.integer):
         raise ValueError(f"counts must be integers, got dtype {c.dtype}")
-    out = (c < settings.min_points) | (c > n_max)
-    if out.any():
+    if c.min() < settings.min_points or c.max() > n_max:
+        out = (c < settings.min_points) | (c > n_max)
         i = int(np.argmax(out))
         raise ValueError(
             f"counts[{i}]={int(c[i])} outside [min_points={settings.min_points}, "
             f"max_points={n_max}]"
         )
     p = np.asarray(points)
+    # Fast path: a float64 sum of float32 values is finite iff every value is (it cannot
+    # overflow); only a non-finite sum needs the masked check (padding may be anything).
+    if np.issubdtype(p.dtype, np.floating) and p.dtype.itemsize <= 4 and np.isfinite(
+            p.sum(dtype=np.float64)):
+        return
     valid = np.arange(n_max)[None, :] < c[:, None]
     bad = valid & ~np.isfinite(p).all(axis=-1)
     if bad.any():
