@@ -6,6 +6,13 @@ fusions and slower to compile (``evaluate_population`` at N = 4096, S = 100 on 2
 34 ms and 1.3 s to compile with it, 9 ms and 0.7 s without). The option is passed per
 program (``jax.jit(compiler_options=...)``), so it never changes a user's other JAX code,
 and it only changes the order of float sums (every reference test holds either way).
+
+The GA's programs (initial population, generation scans, dense re-check) compile at LLVM
+-O1 (:data:`O1_OPTIONS`): they are many small kernels, and -O2's extra unrolling and
+vectorisation buys them nothing. Measured on 2 cores (population 200, 1000 generations):
+the paper's λ = 1 scan compiles in 3.0 s instead of 4.2 s at the same 32 µs a generation;
+λ = 12 compiles in 3.5 s instead of 5.7 s and runs 250 instead of 370 µs a generation.
+The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% faster.
 """
 
 from __future__ import annotations
@@ -20,7 +27,7 @@ from typing import Any
 import jax
 import jaxlib
 
-__all__ = ["COMPILER_OPTIONS", "ONCE_OPTIONS", "jit", "use_cache"]
+__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "jit", "use_cache"]
 
 
 def _options() -> dict[str, str]:
@@ -36,14 +43,13 @@ COMPILER_OPTIONS: dict[str, str] = _options()
 """The XLA compile options of every jaxpath program (empty: XLA's defaults)."""
 
 
-ONCE_OPTIONS: dict[str, Any] = {**COMPILER_OPTIONS, "xla_backend_optimization_level": 1}
-"""Options of programs that run once per call (a GA's initial population, the dense
-re-check): LLVM's -O1 compiles them about 25% faster at no measurable cost to their run."""
+O1_OPTIONS: dict[str, Any] = {**COMPILER_OPTIONS, "xla_backend_optimization_level": 1}
+"""Options of the GA's programs: LLVM -O1 (see the module docstring)."""
 
 
-def jit(fn: Callable | None = None, *, once: bool = False, **kwargs: Any) -> Callable:
-    """``jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)`` (``ONCE_OPTIONS`` with
-    ``once=True``); usable as a decorator with or without arguments.
+def jit(fn: Callable | None = None, *, o1: bool = False, **kwargs: Any) -> Callable:
+    """``jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)`` (``O1_OPTIONS`` with
+    ``o1=True``); usable as a decorator with or without arguments.
 
     Example:
       >>> double = jit(lambda x: 2 * x)
@@ -51,8 +57,8 @@ def jit(fn: Callable | None = None, *, once: bool = False, **kwargs: Any) -> Cal
       3.0
     """
     if fn is None:
-        return functools.partial(jit, once=once, **kwargs)
-    options = ONCE_OPTIONS if once else COMPILER_OPTIONS
+        return functools.partial(jit, o1=o1, **kwargs)
+    options = O1_OPTIONS if o1 else COMPILER_OPTIONS
     return jax.jit(fn, compiler_options=options or None, **kwargs)
 
 

@@ -190,16 +190,16 @@ def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
     return jax.lax.map(lambda st: ga.run_scan(st, terrain, cs, gs, length), state)
 
 
-_init_batch = jit(_init_runs, once=True, static_argnames=("cs", "gs", "batched_terrain"))
-_scan_batch = jit(_scan_runs, static_argnames=("cs", "gs", "length", "batched_terrain"),
-                  donate_argnums=0)
+_init_batch = jit(_init_runs, o1=True, static_argnames=("cs", "gs", "batched_terrain"))
+_scan_batch = jit(_scan_runs, o1=True, donate_argnums=0,
+                  static_argnames=("cs", "gs", "length", "batched_terrain"))
 
 
 # Sharded over a mesh: every device runs the mapped program above on its block of runs
 # (shard_map: no collectives, so a run's numbers do not depend on the device count).
 
 
-@jit(once=True, static_argnames=("cs", "gs", "batched_terrain", "mesh"))
+@jit(o1=True, static_argnames=("cs", "gs", "batched_terrain", "mesh"))
 def _init_sharded(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs,
                   batched_terrain, mesh):
     f = functools.partial(_init_runs, cs=cs, gs=gs, batched_terrain=batched_terrain)
@@ -208,7 +208,7 @@ def _init_sharded(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs
                       out_specs=P(RUNS))(keys, terrain, src, dst, strategies, n_init, threshold)
 
 
-@jit(static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
+@jit(o1=True, static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
      donate_argnums=0)
 def _scan_sharded(state, terrain, cs, gs, length, batched_terrain, mesh):
     f = functools.partial(_scan_runs, cs=cs, gs=gs, length=length,
@@ -270,7 +270,7 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     return int(math.ceil(need / 1000) * 1000)
 
 
-@jit(once=True, static_argnames=("cs", "batched_terrain"))
+@jit(o1=True, static_argnames=("cs", "batched_terrain"))
 def _evaluate_each(terrain, points, counts, cs, batched_terrain):
     """Row i of ``points`` ``(B, n_max, 3)`` on terrain i of a batch (or all on one terrain)."""
     t_axis = 0 if batched_terrain else None

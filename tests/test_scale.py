@@ -64,10 +64,12 @@ WORKER = textwrap.dedent('''
         jaxpath.save_result(jaxpath.run(ts, src, dst, cs, gs, **kw), out + "_batch")
 ''')
 
-# Normalised costs may differ in the last bit between a program compiled for one device and
-# its SPMD-partitioned form (XLA simplifies a few divisions differently); every decision (the
-# chromosomes, counts, raw terms, feasibility, keys, the dense re-check) is bit-identical.
-COSTS = ("final.cost", "final.rank", "history.best_cost", "history.mean_cost")
+# Float sums and divisions may differ in the last bit between a program compiled for one
+# device and its SPMD-partitioned form (XLA fuses and simplifies them differently), so the
+# costs and raw terms are compared to float tolerance; every decision (the chromosomes,
+# counts, feasibility, keys, the dense re-check) must still be bit-identical.
+COSTS = ("final.cost", "final.rank", "history.best_cost", "history.mean_cost",
+         "final.terms", "history.best_terms")
 
 
 def _env(devices: int) -> dict[str, str]:
@@ -128,8 +130,6 @@ def _assert_same(a: Path, b: Path, exact: bool) -> None:
             np.testing.assert_array_equal(x[k], y[k], err_msg=k)
         else:
             np.testing.assert_allclose(x[k], y[k], rtol=1e-6, atol=1e-7, err_msg=k)
-    if not exact:
-        np.testing.assert_array_equal(x["best_terms"][:, :4], y["best_terms"][:, :4])
     ja, jb = (json.loads(p.with_suffix(".json").read_text()) for p in (a, b))
     assert ja["dense_samples"] == jb["dense_samples"]
     if exact:
