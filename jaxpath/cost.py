@@ -248,10 +248,10 @@ def check_population(points, counts, settings: CostSettings) -> None:
             f"max_points={n_max}]"
         )
     p = np.asarray(points)
-    # Fast path: a float64 sum of float32 values is finite iff every value is (it cannot
-    # overflow); only a non-finite sum needs the masked check (padding may be anything).
-    if np.issubdtype(p.dtype, np.floating) and p.dtype.itemsize <= 4 and np.isfinite(
-            p.sum(dtype=np.float64)):
+    # Fast path: a NaN or inf anywhere makes the sum non-finite, so a finite sum clears every
+    # value; only a non-finite one (or an overflow) needs the masked check (padding may hold
+    # anything).
+    if np.isfinite(p.sum(dtype=np.float64)):
         return
     valid = np.arange(n_max)[None, :] < c[:, None]
     bad = valid & ~np.isfinite(p).all(axis=-1)

@@ -116,28 +116,6 @@ def segment_table(min_points: int, max_points: int, samples: int) -> np.ndarray:
     return out
 
 
-@functools.lru_cache(maxsize=64)
-def local_table(min_points: int, max_points: int, samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local-support form of :func:`basis_table`: a cubic sample depends on 4 control points.
-
-    Returns ``(first, weights)`` of shapes ``(K, samples)`` int32 and ``(K, samples, 4)``
-    float32 with ``curve(u_s) = sum_a weights[s, a] * P[first[s] + a]``, ``K`` the counts.
-    """
-    table = basis_table(min_points, max_points, samples)
-    k = table.shape[0]
-    first = np.zeros((k, samples), np.int32)
-    weights = np.zeros((k, samples, DEGREE + 1), np.float32)
-    for c in range(k):
-        n = c + min_points
-        nonzero = table[c] > 0
-        first[c] = np.minimum(np.argmax(nonzero, axis=1), n - DEGREE - 1)
-        idx = first[c][:, None] + np.arange(DEGREE + 1)
-        weights[c] = np.take_along_axis(table[c], idx, axis=1)
-    first.setflags(write=False)
-    weights.setflags(write=False)
-    return first, weights
-
-
 def curve_xyz(
     points: jax.Array, counts: jax.Array, min_points: int, max_points: int, samples: int
 ) -> jax.Array:
