@@ -26,7 +26,9 @@
   b. the paper's whole grid (both :data:`jaxpath.experiments.PAPER_SETUPS` terrains x 4
      strategies x 10 seeds x 1000 generations, population 200, λ = 1; one
      :func:`jaxpath.run` of 40 runs per terrain, population normalisation as the tables)
-     in a fresh ``python -c`` process, timed from process start to exit: <= 8 s cold, and
+     in a fresh ``python -c`` process that, like ``jaxpath reproduce``, splits the host into
+     one XLA device per core (:func:`jaxpath.compiler.use_host_devices`), timed from
+     process start to exit: <= 8 s cold, and
      <= 3 s with JAX's persistent compilation cache warm (a temporary cache folder, the
      process run twice, the second reported); peak memory (the child's ``ru_maxrss`` via
      ``os.wait4``, the largest of the three processes) < 1.5 GB. The two setups differ in
@@ -327,6 +329,8 @@ t_start = time.perf_counter()
 import dataclasses, json, sys
 args = json.loads(sys.argv[1])
 import jax
+from jaxpath.compiler import use_host_devices
+use_host_devices()  # as `jaxpath reproduce` and scripts/reproduce_paper.py do
 if args["cache_dir"]:
     jax.config.update("jax_compilation_cache_dir", args["cache_dir"])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
@@ -357,9 +361,11 @@ for setup in PAPER_SETUPS:
         "feasible_fraction": float(np.mean(r.feasible)),
         "dense_feasible_fraction": float(np.mean(r.dense_feasible))})
 try:
-    out["scan_programs"] = int(planner._scan_batch._cache_size())
+    out["scan_programs"] = int(planner._scan_batch._cache_size()
+                               + planner._scan_sharded._cache_size())
 except Exception:
     out["scan_programs"] = None
+out["devices"] = jax.device_count()
 out["in_process_s"] = time.perf_counter() - t_start
 print("JAXPATH_BENCH " + json.dumps(out), flush=True)
 """

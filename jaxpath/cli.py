@@ -996,9 +996,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             if ns.command in ("plan", "reproduce"):
-                from jaxpath.compiler import use_cache
+                from jaxpath.compiler import use_cache, use_host_devices
 
                 use_cache()  # repeated plans load their compiled programs
+                use_host_devices()  # the runs side by side on every core
             if ns.command == "plan":
                 return _plan(ns, settings_fields())
             if ns.command == "reproduce":

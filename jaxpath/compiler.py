@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -27,7 +28,7 @@ from typing import Any
 import jax
 import jaxlib
 
-__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "jit", "use_cache"]
+__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "jit", "use_cache", "use_host_devices"]
 
 
 def _options() -> dict[str, str]:
@@ -91,3 +92,41 @@ def use_cache(path: str | Path | None = None) -> Path | None:
     # Programs that compile in under half a second are not worth a file.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     return path
+
+
+HOST_DEVICES_FLAG = "--xla_force_host_platform_device_count"
+
+
+def use_host_devices(count: int | None = None) -> int | None:
+    """Split the host CPU into ``count`` XLA devices (default: ``os.cpu_count()``), so that
+    :func:`jaxpath.run` shards its runs over them and the cores run runs side by side.
+
+    A GA generation is a chain of small kernels that one core runs no faster with two, so a
+    batch of runs on one device leaves the other cores idle: on 2 cores the paper's 40 runs
+    of one terrain take 0.65 s instead of 1.4-1.6 s on two devices. Runs make the same
+    decisions on any device count (see ``jaxpath.run``). The command line's ``plan`` and
+    ``reproduce`` call this; a library user sets ``XLA_FLAGS`` or calls it first.
+
+    It must run before JAX starts its backends (the first array or device query), and it
+    leaves a device count already in ``XLA_FLAGS`` alone. Returns the count in effect on
+    the CPU platform, or None where it could not act (backends already started).
+
+    Example:
+      >>> use_host_devices(2)  # doctest: +SKIP
+      2
+    """
+    if count is not None and (isinstance(count, bool) or not isinstance(count, int)
+                              or count < 1):
+        raise ValueError(f"use_host_devices(count={count!r}): count must be an integer >= 1")
+    flags = os.environ.get("XLA_FLAGS", "")
+    given = re.search(re.escape(HOST_DEVICES_FLAG) + r"=(\d+)", flags)
+    if given:
+        return int(given.group(1))
+    from jax._src import xla_bridge  # no public query: jax.devices() would start them
+
+    if xla_bridge.backends_are_initialized():
+        return None
+    n = count if count is not None else (os.cpu_count() or 1)
+    if n > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} {HOST_DEVICES_FLAG}={n}".strip()
+    return n

@@ -43,7 +43,9 @@ def main(argv: list[str] | None = None) -> int:
             raise
         sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a source checkout
         from jaxpath.experiments import reproduce
+    from jaxpath.compiler import use_host_devices
 
+    use_host_devices()  # the runs side by side on every core, as `jaxpath reproduce` does
     reproduce(args.out, quick=args.quick, progress=args.progress)
     return 0
 

@@ -398,3 +398,26 @@ def test_an_unwritable_cache_folder_warns_and_plans_without_it(tmp_path, monkeyp
         assert compiler.use_cache() is None  # off
     finally:
         jax.config.update("jax_compilation_cache_dir", before)
+
+
+def test_use_host_devices_splits_the_cpu_only_before_jax_starts(monkeypatch):
+    import jax
+
+    from jaxpath import compiler
+
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": ""}
+    code = ("from jaxpath.compiler import use_host_devices as u; import jax; "
+            "print(u(3), u(5), jax.device_count(), u())")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["3", "3", "3", "3"]  # set once, then kept; in effect
+    jax.devices()  # this process has started its backends: nothing changes any more
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false")
+    assert compiler.use_host_devices(4) is None
+    assert os.environ["XLA_FLAGS"] == "--xla_cpu_enable_fast_math=false"
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=6")
+    assert compiler.use_host_devices() == 6  # the user's count stands
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match=f"count={bad!r}"):
+            compiler.use_host_devices(bad)
