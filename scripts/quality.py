@@ -26,6 +26,7 @@ import time
 import numpy as np
 
 import jaxpath
+from jaxpath.compiler import use_host_devices
 from jaxpath.experiments import PAPER_SETUPS, VECTORISED_COST, VECTORISED_GA, paper_terrains
 
 
@@ -35,6 +36,7 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=1000)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    use_host_devices()  # as `jaxpath reproduce`: the runs side by side on every core
 
     setup = PAPER_SETUPS[1]
     terrain = paper_terrains()[setup.name]
