@@ -8,8 +8,9 @@
   :func:`jaxpath.baseline.numpy_population_cost` on the same inputs: random populations of N
   paths with 5..16 control points over the 128 x 128 hill terrain, S = 100 samples, r = 1,
   float32. Each figure is the median of ``--repeats`` (>= 5) timings, each of enough calls
-  to last more than ``--min-time`` (0.2 s). The JAX and NumPy costs are checked to agree
-  within 1e-3.
+  to last more than ``--min-time`` (0.2 s); the three are timed in turn, repeat by repeat
+  (:func:`time_calls`), so that other work on the machine slows them alike. The JAX and
+  NumPy costs are checked to agree within 1e-3.
 * **ga**: generations x runs per second of :func:`jaxpath.run` in the paper's setting
   (population 200, 1000 generations, λ = ``offspring_pairs`` = 1) batched over 80 runs
   (seeds 0..79), and with λ = 100 over 2 runs (each of its generations breeds 200 children
@@ -79,7 +80,7 @@ from typing import Any
 
 __all__ = ["TARGETS", "bench_compile", "bench_cost", "bench_ga", "bench_grid", "bench_linear",
            "bench_scaling", "bench_targets", "cost_inputs", "main", "machine_info",
-           "plot_scaling", "time_call", "write_scaling"]
+           "plot_scaling", "time_call", "time_calls", "write_scaling"]
 
 COST_TOL = 1e-3
 
@@ -149,28 +150,40 @@ def time_call(fn: Callable[[], Any], *, repeats: int = 5, min_time: float = 0.2)
     then ``repeats`` repeats are timed. Returns ``{"seconds_per_call": median, "calls":
     calls per repeat, "repeats", "repeat_seconds": [...]}``.
     """
-    fn()  # warm-up (compilation, caches)
-    calls = 1
-    while True:
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        dt = time.perf_counter() - t0
-        if dt > min_time:
-            break
-        calls *= 2 if dt <= 0 else max(2, min(10, int(1.2 * min_time / dt) + 1))
-    times = [dt]
+    return time_calls({"fn": fn}, repeats=repeats, min_time=min_time)["fn"]
+
+
+def time_calls(fns: dict[str, Callable[[], Any]], *, repeats: int = 5,
+               min_time: float = 0.2) -> dict[str, dict]:
+    """:func:`time_call` for several functions, their repeats interleaved (a, b, a, b, ...)
+    so that a burst of other work on the machine hits each alike and their ratio holds.
+
+    Each is warmed up and calibrated to its own calls per repeat first. Returns one
+    :func:`time_call` dict per name.
+    """
+    calls: dict[str, int] = {}
+    times: dict[str, list[float]] = {}
+    for name, fn in fns.items():
+        fn()  # warm-up (compilation, caches)
+        n = 1
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            dt = time.perf_counter() - t0
+            if dt > min_time:
+                break
+            n *= 2 if dt <= 0 else max(2, min(10, int(1.2 * min_time / dt) + 1))
+        calls[name], times[name] = n, [dt]
     for _ in range(repeats - 1):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        times.append(time.perf_counter() - t0)
-    return {
-        "seconds_per_call": statistics.median(times) / calls,
-        "calls": calls,
-        "repeats": len(times),
-        "repeat_seconds": times,
-    }
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(calls[name]):
+                fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: {"seconds_per_call": statistics.median(times[name]) / calls[name],
+                   "calls": calls[name], "repeats": len(times[name]),
+                   "repeat_seconds": times[name]} for name in fns}
 
 
 def _setup():
@@ -248,16 +261,16 @@ def bench_cost(sizes: Sequence[int], *, repeats: int = 5, min_time: float = 0.2,
                                         jnp.asarray(counts), cs)
 
         tag = f"cost N={n} S={cs.samples} r={cs.neighbourhood} terrain {t.shape[1]}"
-        log(f"{tag}: compiling and timing jaxpath.evaluate")
+        log(f"{tag}: compiling jaxpath.evaluate")
         t0 = time.perf_counter()
         ev = api_call()
         compile_s = time.perf_counter() - t0
-        api = time_call(api_call, repeats=repeats, min_time=min_time)
-        log(f"{tag}: timing jit(evaluate_population)")
-        ker = time_call(kernel_call, repeats=repeats, min_time=min_time)
-        log(f"{tag}: timing numpy_population_cost")
+        log(f"{tag}: timing it, jit(evaluate_population) and numpy_population_cost, "
+            "interleaved")
         ref = numpy_call()
-        base = time_call(numpy_call, repeats=repeats, min_time=min_time)
+        timed = time_calls({"api": api_call, "kernel": kernel_call, "numpy": numpy_call},
+                           repeats=repeats, min_time=min_time)
+        api, ker, base = timed["api"], timed["kernel"], timed["numpy"]
 
         diff = np.abs(np.asarray(ev.cost, np.float64) - np.asarray(ref["cost"], np.float64))
         feasible_jax = np.asarray(ev.feasible)
