@@ -298,34 +298,43 @@ def _angle_penalty(
     and its first sample gets the angle between the direction arriving at the stop and the
     direction leaving it, so repeated control points cannot hide a sharp turn.
     """
-    vx, vy, vz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
-    vv = vx * vx + vy * vy + vz * vz  # (N, S - 1) squared step lengths
-    moving = vv > 1e-10 * scale2  # |step| > 1e-5 * extent
-    def straight(_):  # leaving step: the next one
-        return vx[:, 1:], vy[:, 1:], vz[:, 1:], vv[:, 1:], ~moving[:, :-1] | ~moving[:, 1:]
+    def steps(xyz):
+        x, y, z = xyz
+        vx, vy, vz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
+        vv = vx * vx + vy * vy + vz * vz  # (N, S - 1) squared step lengths
+        return vx, vy, vz, vv, vv > 1e-10 * scale2  # moving: |step| > 1e-5 * extent
 
-    def through_stops(_):  # leaving step: the next moving one
-        steps = jnp.arange(vv.shape[1])
+    def penalty(vx, vy, vz, vv, bx, by, bz, bb, degenerate):
+        dot = -(vx[:, :-1] * bx + vy[:, :-1] * by + vz[:, :-1] * bz)
+        cos = dot * jax.lax.rsqrt(jnp.where(degenerate, 1.0, vv[:, :-1] * bb))
+        theta = jnp.where(degenerate, jnp.pi, arccos(cos))
+        pen = jnp.maximum(0.0, (min_angle - theta) / min_angle)
+        zero = jnp.zeros_like(pen[:, :1])
+        return jnp.concatenate([zero, pen, zero], axis=1)
+
+    # Each rule computes the whole penalty from the planes: a branch's outputs are
+    # materialised, so returning the steps from it would copy four (N, S - 2) arrays.
+    def straight(xyz):  # leaving step: the next one
+        vx, vy, vz, vv, moving = steps(xyz)
+        return penalty(vx, vy, vz, vv, vx[:, 1:], vy[:, 1:], vz[:, 1:], vv[:, 1:],
+                       ~moving[:, :-1] | ~moving[:, 1:])
+
+    def through_stops(xyz):  # leaving step: the next moving one
+        vx, vy, vz, vv, moving = steps(xyz)
+        idx = jnp.arange(vv.shape[1])
         big = vv.shape[1]
-        nxt = jax.lax.cummin(jnp.where(moving, steps, big), axis=1, reverse=True)[:, 1:]
-        stopped = nxt != steps[None, 1:]
+        nxt = jax.lax.cummin(jnp.where(moving, idx, big), axis=1, reverse=True)[:, 1:]
+        stopped = nxt != idx[None, 1:]
         far = jnp.minimum(nxt, big - 1)
         bx, by, bz = (jnp.where(stopped, jnp.take_along_axis(v, far, axis=1), v[:, 1:])
                       for v in (vx, vy, vz))
-        return bx, by, bz, bx * bx + by * by + bz * bz, ~moving[:, :-1] | (nxt >= big)
+        return penalty(vx, vy, vz, vv, bx, by, bz, bx * bx + by * by + bz * bz,
+                       ~moving[:, :-1] | (nxt >= big))
 
-    if stop_turns:
-        # Both rules agree when nothing stops, the common case: skip the gathers then.
-        bx, by, bz, bb, degenerate = jax.lax.cond(jnp.all(moving), straight, through_stops,
-                                                  None)
-    else:
-        bx, by, bz, bb, degenerate = straight(None)
-    dot = -(vx[:, :-1] * bx + vy[:, :-1] * by + vz[:, :-1] * bz)
-    cos = dot * jax.lax.rsqrt(jnp.where(degenerate, 1.0, vv[:, :-1] * bb))
-    theta = jnp.where(degenerate, jnp.pi, arccos(cos))
-    pen = jnp.maximum(0.0, (min_angle - theta) / min_angle)
-    zero = jnp.zeros_like(pen[:, :1])
-    return jnp.concatenate([zero, pen, zero], axis=1)
+    if not stop_turns:
+        return straight((x, y, z))
+    # Both rules agree when nothing stops, the common case: skip the gathers then.
+    return jax.lax.cond(jnp.all(steps((x, y, z))[4]), straight, through_stops, (x, y, z))
 
 
 def arccos(x: jax.Array) -> jax.Array:
