@@ -285,12 +285,11 @@ def _sample_curve(points: jax.Array, counts: jax.Array, settings: CostSettings) 
 
 
 def _angle_penalty(
-    x: jax.Array, y: jax.Array, z: jax.Array, scale2: jax.Array, min_angle: float,
-    stop_turns: bool,
+    c: jax.Array, scale2: jax.Array, min_angle: float, stop_turns: bool
 ) -> jax.Array:
     """``max(0, (Θ - θ_s) / Θ)`` at the interior samples, zero at both ends: ``(N, S)``.
 
-    ``x, y, z`` are the curve's ``(N, S)`` coordinate planes and ``scale2`` ``(N, 1)`` the
+    ``c`` is the curve's ``(3, N, S)`` coordinate planes and ``scale2`` ``(N, 1)`` the
     squared extent of each path's control points. A step no longer than ``1e-5`` of that
     extent counts as zero length: in float32 "coincident" samples differ by rounding noise,
     whose angles mean nothing. SPEC's rule (``stop_turns=False``) gives a sample next to a
@@ -298,8 +297,8 @@ def _angle_penalty(
     and its first sample gets the angle between the direction arriving at the stop and the
     direction leaving it, so repeated control points cannot hide a sharp turn.
     """
-    def steps(xyz):
-        x, y, z = xyz
+    def steps(c):
+        x, y, z = c[0], c[1], c[2]  # sliced inside each branch: no copies as operands
         vx, vy, vz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
         vv = vx * vx + vy * vy + vz * vz  # (N, S - 1) squared step lengths
         return vx, vy, vz, vv, vv > 1e-10 * scale2  # moving: |step| > 1e-5 * extent
@@ -314,13 +313,13 @@ def _angle_penalty(
 
     # Each rule computes the whole penalty from the planes: a branch's outputs are
     # materialised, so returning the steps from it would copy four (N, S - 2) arrays.
-    def straight(xyz):  # leaving step: the next one
-        vx, vy, vz, vv, moving = steps(xyz)
+    def straight(c):  # leaving step: the next one
+        vx, vy, vz, vv, moving = steps(c)
         return penalty(vx, vy, vz, vv, vx[:, 1:], vy[:, 1:], vz[:, 1:], vv[:, 1:],
                        ~moving[:, :-1] | ~moving[:, 1:])
 
-    def through_stops(xyz):  # leaving step: the next moving one
-        vx, vy, vz, vv, moving = steps(xyz)
+    def through_stops(c):  # leaving step: the next moving one
+        vx, vy, vz, vv, moving = steps(c)
         idx = jnp.arange(vv.shape[1])
         big = vv.shape[1]
         nxt = jax.lax.cummin(jnp.where(moving, idx, big), axis=1, reverse=True)[:, 1:]
@@ -332,9 +331,9 @@ def _angle_penalty(
                        ~moving[:, :-1] | (nxt >= big))
 
     if not stop_turns:
-        return straight((x, y, z))
+        return straight(c)
     # Both rules agree when nothing stops, the common case: skip the gathers then.
-    return jax.lax.cond(jnp.all(steps((x, y, z))[4]), straight, through_stops, (x, y, z))
+    return jax.lax.cond(jnp.all(steps(c)[4]), straight, through_stops, c)
 
 
 def arccos(x: jax.Array) -> jax.Array:
@@ -402,7 +401,7 @@ def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings
     valid = (jnp.arange(s.max_points) < counts[:, None])[..., None]
     scale2 = jnp.max(jnp.sum(jnp.where(valid, points - points[:, :1], 0.0) ** 2, axis=-1),
                      axis=1, keepdims=True)
-    p3 = _angle_penalty(x, y, z, scale2, math.radians(s.min_angle_deg), s.stop_turns)
+    p3 = _angle_penalty(c, scale2, math.radians(s.min_angle_deg), s.stop_turns)
     dx, dy, dz = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1], z[:, 1:] - z[:, :-1]
     f4 = jnp.sum(jnp.sqrt(dx * dx + dy * dy + dz * dz), axis=1)
     return c, p1, p21, p22, p3, f4
