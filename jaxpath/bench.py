@@ -158,8 +158,9 @@ def time_calls(fns: dict[str, Callable[[], Any]], *, repeats: int = 5,
     """:func:`time_call` for several functions, their repeats interleaved (a, b, a, b, ...)
     so that a burst of other work on the machine hits each alike and their ratio holds.
 
-    Each is warmed up and calibrated to its own calls per repeat first. Returns one
-    :func:`time_call` dict per name.
+    Each is warmed up and calibrated to its own calls per repeat first, and each repeat
+    follows one untimed call (else the first of a round pays for the caches the last one
+    left). Returns one :func:`time_call` dict per name.
     """
     calls: dict[str, int] = {}
     times: dict[str, list[float]] = {}
@@ -177,6 +178,7 @@ def time_calls(fns: dict[str, Callable[[], Any]], *, repeats: int = 5,
         calls[name], times[name] = n, [dt]
     for _ in range(repeats - 1):
         for name, fn in fns.items():
+            fn()  # untimed: the previous function's work has just left the caches cold
             t0 = time.perf_counter()
             for _ in range(calls[name]):
                 fn()

@@ -251,7 +251,7 @@ def check_population(points, counts, settings: CostSettings) -> None:
     # Fast path: a NaN or inf anywhere makes the sum non-finite, so a finite sum clears every
     # value; only a non-finite one (or an overflow) needs the masked check (padding may hold
     # anything).
-    if np.isfinite(p.sum(dtype=np.float64)):
+    if np.isfinite(p.sum()):
         return
     valid = np.arange(n_max)[None, :] < c[:, None]
     bad = valid & ~np.isfinite(p).all(axis=-1)
