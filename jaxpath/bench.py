@@ -375,11 +375,7 @@ for setup in PAPER_SETUPS:
         "n_init": gs.n_init, "terrain_s": t1 - t0, "run_s": t2 - t1,
         "feasible_fraction": float(np.mean(r.feasible)),
         "dense_feasible_fraction": float(np.mean(r.dense_feasible))})
-try:
-    out["scan_programs"] = int(planner._scan_batch._cache_size()
-                               + planner._scan_sharded._cache_size())
-except Exception:
-    out["scan_programs"] = None
+out["scan_programs"] = len(planner._scan_batch) + len(planner._scan_sharded)
 out["devices"] = jax.device_count()
 out["in_process_s"] = time.perf_counter() - t_start
 print("JAXPATH_BENCH " + json.dumps(out), flush=True)
@@ -497,9 +493,10 @@ def bench_compile(*, generations: int = 1000, population: int = 200, seeds: int 
     t0 = time.perf_counter()
     state = jax.block_until_ready(
         planner._init_batch(keys, terrain, src, dst, strat, jnp.int32(gs.n_init),
-                            jnp.int32(gs.n_init), cs, program, False))
+                            jnp.int32(gs.n_init), cs=cs, gs=program, batched_terrain=False))
     t1 = time.perf_counter()
-    lowered = planner._scan_batch.lower(state, terrain, cs, program, generations, False)
+    lowered = planner._scan_batch.lower(state, terrain, cs=cs, gs=program, length=generations,
+                                        batched_terrain=False)
     t2 = time.perf_counter()
     lowered.compile()
     t3 = time.perf_counter()

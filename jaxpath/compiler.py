@@ -18,8 +18,11 @@ The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% fast
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
+import pickle
 import re
+import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -27,8 +30,10 @@ from typing import Any
 
 import jax
 import jaxlib
+import numpy as np
 
-__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "jit", "use_cache", "use_host_devices"]
+__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "PROGRAMS_FOLDER", "Program", "jit", "use_cache",
+           "use_host_devices"]
 
 
 def _has_avx512() -> bool:
@@ -146,3 +151,172 @@ def use_host_devices(count: int | None = None) -> int | None:
     if n > 1:
         os.environ["XLA_FLAGS"] = f"{flags} {HOST_DEVICES_FLAG}={n}".strip()
     return n
+
+
+PROGRAMS_FOLDER = "jaxpath-programs"
+"""Subfolder of JAX's persistent cache folder where :class:`Program` keeps its executables."""
+
+
+class Program:
+    """A jitted function compiled once per (static settings, argument shapes) and kept.
+
+    In this process a compiled program is kept in memory, so a second call with the same
+    statics and argument shapes neither traces nor compiles again (:attr:`traces` counts
+    the traces). When JAX's persistent compilation cache is on (:func:`use_cache`, or
+    ``jax_compilation_cache_dir``), the compiled executable is also written, atomically,
+    to ``<cache>/jaxpath-programs/``, and a later process loads it instead of tracing,
+    lowering and compiling: JAX's own cache still traces and lowers every program (about
+    1.2 s for the paper grid's three programs on 2 cores) before it can look one up.
+
+    A file's name is a hash of the function, the statics' ``repr``, the arguments'
+    structure, shapes, dtypes and devices, the jax and jaxlib versions, ``XLA_FLAGS``,
+    JAX's configuration, the CPU's flags and every jaxpath source file, so a program is
+    never loaded for other code or settings. A file that fails to load is compiled anew.
+    Like JAX's cache, the folder must be trusted: loading an executable runs its code.
+
+    Statics are passed by keyword, everything else positionally.
+
+    Example:
+      >>> double = Program(lambda x, k: k * x, static_argnames=("k",))
+      >>> float(double(jnp.float32(1.5), k=2))  # doctest: +SKIP
+      3.0
+    """
+
+    def __init__(self, fn: Callable, *, static_argnames: tuple[str, ...] = (),
+                 o1: bool = False, donate_argnums: int | tuple[int, ...] = ()) -> None:
+        self.name = f"{fn.__module__}.{fn.__qualname__}"
+        self.static_argnames = tuple(static_argnames)
+
+        @functools.wraps(fn)
+        def counted(*args: Any, **kwargs: Any) -> Any:
+            self.traces += 1  # runs only while JAX traces
+            return fn(*args, **kwargs)
+
+        self.jitted = jit(counted, o1=o1, static_argnames=static_argnames,
+                          donate_argnums=donate_argnums)
+        self.traces = 0
+        self._compiled: dict[tuple, jax.stages.Compiled] = {}
+
+    def __call__(self, *args: Any, **static: Any) -> Any:
+        return self.compiled(*args, **static)(*args)
+
+    def __len__(self) -> int:
+        """Programs compiled or loaded in this process."""
+        return len(self._compiled)
+
+    def lower(self, *args: Any, **static: Any) -> jax.stages.Lowered:
+        """Trace and lower for these arguments (what a compile starts with)."""
+        return self.jitted.lower(*args, **static)
+
+    def compiled(self, *args: Any, **static: Any) -> jax.stages.Compiled:
+        """The compiled program for these statics and arguments: kept, loaded or compiled."""
+        if set(static) != set(self.static_argnames):
+            raise TypeError(f"{self.name}: give exactly the statics {self.static_argnames} "
+                            f"by keyword, got {sorted(static)}")
+        key = (tuple((k, _static_key(static[k])) for k in self.static_argnames),
+               _args_key(args))
+        hit = self._compiled.get(key)
+        if hit is not None:
+            return hit
+        folder = _programs_folder()
+        path = folder / f"{self._file_key(key)}.pkl" if folder else None
+        compiled = _load(path) if path else None
+        if compiled is None:
+            compiled = self.lower(*args, **static).compile()
+            if path:
+                _save(path, compiled)
+        self._compiled[key] = compiled
+        return compiled
+
+    def _file_key(self, key: tuple) -> str:
+        text = repr((self.name, key, _environment()))
+        return hashlib.sha256(text.encode()).hexdigest()[:40]
+
+
+def _static_key(value: Any) -> Any:
+    if isinstance(value, jax.sharding.Mesh):  # its repr omits which devices
+        return ("mesh", value.axis_names, tuple(d.id for d in value.devices.flat))
+    return repr(value)
+
+
+def _args_key(args: tuple) -> tuple:
+    leaves, tree = jax.tree.flatten(args)
+
+    def leaf(x: Any) -> tuple:
+        sharding = getattr(x, "sharding", None)
+        where = None
+        if sharding is not None:
+            spec = getattr(sharding, "spec", None)
+            where = (tuple(sorted(d.id for d in sharding.device_set)),
+                     None if spec is None else repr(spec))
+        return (np.shape(x), str(getattr(x, "dtype", type(x).__name__)),
+                bool(getattr(x, "weak_type", False)), where)
+
+    return (str(tree), tuple(leaf(x) for x in leaves))
+
+
+def _programs_folder() -> Path | None:
+    cache = jax.config.jax_compilation_cache_dir
+    return Path(cache) / PROGRAMS_FOLDER if cache else None
+
+
+def _environment() -> tuple:
+    """What, besides the call, decides the executable."""
+    config = tuple(sorted((k, repr(v)) for k, v in jax.config.values.items()
+                          if "cache" not in k and "log" not in k))
+    backend = jax.devices()[0].client
+    return (jax.__version__, jaxlib.__version__, os.environ.get("XLA_FLAGS", ""), config,
+            backend.platform, backend.platform_version, jax.devices()[0].device_kind,
+            *_source_and_cpu())
+
+
+@functools.cache
+def _source_and_cpu() -> tuple[str, str]:
+    """Hashes of every jaxpath source file and of the CPU's flags (read once)."""
+    source = hashlib.sha256()
+    package = Path(__file__).resolve().parent
+    for f in sorted(package.rglob("*.py")):
+        source.update(f.relative_to(package).as_posix().encode())
+        source.update(f.read_bytes())
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            cpu = next((line for line in fh if line.startswith("flags")), "")
+    except OSError:
+        cpu = ""
+    return source.hexdigest(), hashlib.sha256(cpu.encode()).hexdigest()
+
+
+def _load(path: Path) -> jax.stages.Compiled | None:
+    from jax.experimental.serialize_executable import deserialize_and_load
+
+    try:
+        with open(path, "rb") as f:
+            payload, in_tree, out_tree, device_ids = pickle.load(f)
+        local = {d.id: d for d in jax.local_devices()}
+        return deserialize_and_load(payload, in_tree, out_tree,
+                                    execution_devices=[local[i] for i in device_ids])
+    except FileNotFoundError:
+        return None
+    except Exception:  # noqa: BLE001 - unreadable, truncated, other jaxlib: compile anew
+        return None
+
+
+def _save(path: Path, compiled: jax.stages.Compiled) -> None:
+    from jax.experimental.serialize_executable import serialize
+
+    try:
+        payload, in_tree, out_tree = serialize(compiled)
+        devices = [d.id for d in compiled.runtime_executable().local_devices()]
+        data = pickle.dumps((payload, in_tree, out_tree, devices))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except Exception as e:  # noqa: BLE001 - a cache that cannot write only costs time
+        warnings.warn(f"jaxpath could not keep a compiled program in {path.parent}: {e}",
+                      stacklevel=3)

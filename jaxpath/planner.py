@@ -26,7 +26,7 @@ from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga
 from jaxpath.baseline import numpy_population_cost
-from jaxpath.compiler import jit
+from jaxpath.compiler import Program
 from jaxpath.cost import CostSettings, check_population, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
 from jaxpath.terrain import Terrain
@@ -190,32 +190,35 @@ def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
     return jax.lax.map(lambda st: ga.run_scan(st, terrain, cs, gs, length), state)
 
 
-_init_batch = jit(_init_runs, o1=True, static_argnames=("cs", "gs", "batched_terrain"))
-_scan_batch = jit(_scan_runs, o1=True, donate_argnums=0,
-                  static_argnames=("cs", "gs", "length", "batched_terrain"))
+_init_batch = Program(_init_runs, o1=True, static_argnames=("cs", "gs", "batched_terrain"))
+_scan_batch = Program(_scan_runs, o1=True, donate_argnums=0,
+                      static_argnames=("cs", "gs", "length", "batched_terrain"))
 
 
 # Sharded over a mesh: every device runs the mapped program above on its block of runs
 # (shard_map: no collectives, so a run's numbers do not depend on the device count).
 
 
-@jit(o1=True, static_argnames=("cs", "gs", "batched_terrain", "mesh"))
-def _init_sharded(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs,
-                  batched_terrain, mesh):
+def _init_sharded_runs(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs,
+                       batched_terrain, mesh):
     f = functools.partial(_init_runs, cs=cs, gs=gs, batched_terrain=batched_terrain)
     t_spec = P(RUNS) if batched_terrain else P()
     return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec, P(), P(), P(RUNS), P(), P()),
                       out_specs=P(RUNS))(keys, terrain, src, dst, strategies, n_init, threshold)
 
 
-@jit(o1=True, static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"),
-     donate_argnums=0)
-def _scan_sharded(state, terrain, cs, gs, length, batched_terrain, mesh):
+def _scan_sharded_runs(state, terrain, cs, gs, length, batched_terrain, mesh):
     f = functools.partial(_scan_runs, cs=cs, gs=gs, length=length,
                           batched_terrain=batched_terrain)
     t_spec = P(RUNS) if batched_terrain else P()
     return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec), out_specs=P(RUNS))(
         state, terrain)
+
+
+_init_sharded = Program(_init_sharded_runs, o1=True,
+                        static_argnames=("cs", "gs", "batched_terrain", "mesh"))
+_scan_sharded = Program(_scan_sharded_runs, o1=True, donate_argnums=0,
+                        static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"))
 
 
 def run_mesh(devices=None, runs: int | None = None) -> Mesh | None:
@@ -270,14 +273,16 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     return int(math.ceil(need / 1000) * 1000)
 
 
-@jit(o1=True, static_argnames=("cs", "batched_terrain"))
-def _evaluate_each(terrain, points, counts, cs, batched_terrain):
+def _evaluate_runs(terrain, points, counts, cs, batched_terrain):
     """Row i of ``points`` ``(B, n_max, 3)`` on terrain i of a batch (or all on one terrain)."""
     t_axis = 0 if batched_terrain else None
     ev = jax.vmap(evaluate_population, in_axes=(t_axis, 0, 0, None))(
         terrain, points[:, None], counts[:, None], cs
     )
     return jnp.stack([ev.f1, ev.f2, ev.f3, ev.f4, ev.feasible.astype(jnp.float32)], -1)[:, 0]
+
+
+_evaluate_each = Program(_evaluate_runs, o1=True, static_argnames=("cs", "batched_terrain"))
 
 
 def dense_check(
@@ -292,7 +297,8 @@ def dense_check(
     samples = samples or dense_samples(points, counts, _first(terrain), settings.samples)
     dense = settings.replace(samples=samples, margin=0.0)
     check_population(points, counts, dense)
-    out = _evaluate_each(terrain, points, counts, dense, terrain.heights.ndim == 3)
+    out = _evaluate_each(terrain, jnp.asarray(points), jnp.asarray(counts), cs=dense,
+                         batched_terrain=terrain.heights.ndim == 3)
     return np.asarray(out, np.float64), samples
 
 
@@ -426,12 +432,14 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         state = init(place(keys), terrain, on_device(jnp.asarray(src)),
                      on_device(jnp.asarray(dst)), place(jnp.asarray(strat)),
                      on_device(jnp.int32(gs.n_init)),
-                     on_device(jnp.int32(gs.effective_threshold())), cs, program, batched)
+                     on_device(jnp.int32(gs.effective_threshold())), cs=cs, gs=program,
+                     batched_terrain=batched)
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
     while done < gs.generations:
         length = min(chunk, gs.generations - done)
-        state, rec = scan(state, terrain, cs, program, length, batched)
+        state, rec = scan(state, terrain, cs=cs, gs=program, length=length,
+                          batched_terrain=batched)
         rec = to_host(rec)
         history.append(rec)
         done += length

@@ -116,29 +116,30 @@ def test_draw_blocks_and_rescore_blocks_do_not_change_a_run(monkeypatch):
 
 
 def test_second_run_with_same_shapes_does_not_recompile(batch):
-    before = planner._scan_batch._cache_size(), planner._init_batch._cache_size()
+    before = planner._scan_batch.traces, planner._init_batch.traces
     jaxpath.run(TERRAIN, SRC, DST, CS, GS, [10, 11, 12, 13])
-    assert (planner._scan_batch._cache_size(), planner._init_batch._cache_size()) == before
+    assert (planner._scan_batch.traces, planner._init_batch.traces) == before
 
 
 def test_n_init_and_threshold_share_one_program_and_take_effect():
     gs = dataclasses.replace(GS, generations=30, strategy="threshold_insert_delete")
     a = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=4), SEEDS)
-    sizes = planner._scan_batch._cache_size(), planner._init_batch._cache_size()
+    sizes = planner._scan_batch.traces, planner._init_batch.traces
     b = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=8), SEEDS)
     c = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=4), SEEDS)
-    assert (planner._scan_batch._cache_size(), planner._init_batch._cache_size()) == sizes
+    assert (planner._scan_batch.traces, planner._init_batch.traces) == sizes
     # The traced n_init makes the initial population (same compiled init, other values).
     keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(SEEDS))
     program = ga.program_settings(gs, CS)
     for n in (4, 7):
         init = planner._init_batch(keys, TERRAIN, jnp.asarray(SRC, jnp.float32),
                                    jnp.asarray(DST, jnp.float32), jnp.zeros(4, jnp.int32),
-                                   jnp.int32(n), jnp.int32(n), CS, program, False)
+                                   jnp.int32(n), jnp.int32(n), cs=CS, gs=program,
+                                   batched_terrain=False)
         assert (np.asarray(init.counts) == n).all()
         pts = np.asarray(init.points)
         np.testing.assert_allclose(pts[:, :, n - 1:], np.broadcast_to(DST, pts[:, :, n - 1:].shape))
-    assert planner._init_batch._cache_size() == sizes[1]
+    assert planner._init_batch.traces == sizes[1]
     # Threshold 8 = max_points only ever inserts, threshold 4 = min_points only deletes.
     assert (a.final.threshold == 4).all() and (b.final.threshold == 8).all()
     assert b.final.counts.mean() > c.final.counts.mean()
@@ -148,9 +149,9 @@ def test_strategies_share_one_program_and_differ():
     gs = dataclasses.replace(GS, generations=30)
     strategies = list(ga.STRATEGIES)
     r = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [5] * 4, strategies=strategies)
-    before = planner._scan_batch._cache_size()
+    before = planner._scan_batch.traces
     r2 = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [6] * 4, strategies=strategies[::-1])
-    assert planner._scan_batch._cache_size() == before
+    assert planner._scan_batch.traces == before
     # Same seed, different strategies: different searches.
     for i in range(1, 4):
         assert not np.array_equal(r.final.points[0], r.final.points[i])
@@ -191,8 +192,10 @@ def test_save_load_and_resume_are_identical(batch, tmp_path):
     state = planner._init_batch(jax.vmap(jax.random.PRNGKey)(jnp.asarray(SEEDS)), TERRAIN,
                                 jnp.asarray(SRC, jnp.float32), jnp.asarray(DST, jnp.float32),
                                 jnp.zeros(4, jnp.int32), jnp.int32(half.n_init),
-                                jnp.int32(half.n_init), CS, program, False)
-    state, rec = planner._scan_batch(state, TERRAIN, CS, program, 40, False)
+                                jnp.int32(half.n_init), cs=CS, gs=program,
+                                batched_terrain=False)
+    state, rec = planner._scan_batch(state, TERRAIN, cs=CS, gs=program, length=40,
+                                     batched_terrain=False)
     io.save_checkpoint(ck, state, [jax.device_get(rec)], np.asarray(SEEDS), np.zeros(4, int),
                        CS, half)
     resumed = jaxpath.run(TERRAIN, SRC, DST, CS, half, SEEDS, chunk=40, resume=ck)
@@ -276,11 +279,11 @@ def test_bad_ga_settings(kwargs, match):
 def test_bad_run_arguments_fail_before_compiling(change, match):
     args = dict(source=SRC, destination=DST, gs=GS, seeds=SEEDS, strategies=None)
     args.update(change)
-    before = planner._scan_batch._cache_size()
+    before = planner._scan_batch.traces
     with pytest.raises(ValueError, match=match):
         jaxpath.run(TERRAIN, args["source"], args["destination"], CS, args["gs"],
                     args["seeds"], strategies=args["strategies"])
-    assert planner._scan_batch._cache_size() == before
+    assert planner._scan_batch.traces == before
 
 
 def test_anneal_schedules_shrink_the_update_from_one_to_the_final_factor():
