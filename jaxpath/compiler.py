@@ -7,11 +7,14 @@ fusions and slower to compile (``evaluate_population`` at N = 4096, S = 100 on 2
 program (``jax.jit(compiler_options=...)``), so it never changes a user's other JAX code,
 and it only changes the order of float sums (every reference test holds either way).
 
-The GA's programs (initial population, generation scans, dense re-check) compile at LLVM
--O1 (:data:`O1_OPTIONS`): they are many small kernels, and -O2's extra unrolling and
-vectorisation buys them nothing. Measured on 2 cores (population 200, 1000 generations):
-the paper's λ = 1 scan compiles in 3.0 s instead of 4.2 s at the same 32 µs a generation;
-λ = 12 compiles in 3.5 s instead of 5.7 s and runs 250 instead of 370 µs a generation.
+The GA's generation scans compile at LLVM -O1 (:data:`O1_OPTIONS`): they are many small
+kernels, and -O2's extra unrolling and vectorisation buys them nothing. Measured on 2 cores
+(population 200, 1000 generations): the paper's λ = 1 scan compiles in 3.0 s instead of
+4.2 s at the same 32 µs a generation; λ = 12 in 3.5 s instead of 5.7 s and runs 250 instead
+of 370 µs a generation. The programs that run once per :func:`jaxpath.run` (the initial
+population and the dense re-check) also leave XLA's fusion emitters off
+(:data:`ONCE_OPTIONS`), which halves their compile (paper grid, 40 runs: 1.3 -> 0.63 s and
+0.70 -> 0.42 s) for the same or a few ms longer run; the scan would run 30-40% slower so.
 The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% faster.
 """
 
@@ -32,8 +35,8 @@ import jax
 import jaxlib
 import numpy as np
 
-__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "PROGRAMS_FOLDER", "Program", "jit", "use_cache",
-           "use_host_devices"]
+__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "ONCE_OPTIONS", "PROGRAMS_FOLDER", "Program",
+           "jit", "use_cache", "use_host_devices"]
 
 
 def _has_avx512() -> bool:
@@ -45,18 +48,21 @@ def _has_avx512() -> bool:
         return False
 
 
+def _jaxlib_at_least(major: int, minor: int) -> bool:
+    try:
+        return tuple(int(v) for v in jaxlib.__version__.split(".")[:2]) >= (major, minor)
+    except ValueError:  # an unparseable (development) version: leave XLA's defaults
+        return False
+
+
 def _options() -> dict[str, Any]:
     # LLVM vectorises for 256-bit registers by default; with AVX-512 the 512-bit ones run
     # the cost's per-sample loops 15% faster (evaluate_population, N = 4096: 8.8 -> 7.3 ms
     # median) and compile no slower. Elsewhere the option would only ask for what the
     # CPU lacks, so it is left out.
     options: dict[str, Any] = {"xla_cpu_prefer_vector_width": 512} if _has_avx512() else {}
-    try:
-        major, minor = (int(v) for v in jaxlib.__version__.split(".")[:2])
-    except ValueError:  # an unparseable (development) version: leave XLA's defaults
-        return options
     # The option exists from jaxlib 0.10 on; older XLA rejects unknown options.
-    if (major, minor) >= (0, 10):
+    if _jaxlib_at_least(0, 10):
         options["xla_cpu_experimental_ynn_fusion_type"] = ""
     return options
 
@@ -66,12 +72,19 @@ COMPILER_OPTIONS: dict[str, Any] = _options()
 
 
 O1_OPTIONS: dict[str, Any] = {**COMPILER_OPTIONS, "xla_backend_optimization_level": 1}
-"""Options of the GA's programs: LLVM -O1 (see the module docstring)."""
+"""Options of the generation scans: LLVM -O1 (see the module docstring)."""
 
 
-def jit(fn: Callable | None = None, *, o1: bool = False, **kwargs: Any) -> Callable:
-    """``jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)`` (``O1_OPTIONS`` with
-    ``o1=True``); usable as a decorator with or without arguments.
+ONCE_OPTIONS: dict[str, Any] = (
+    {**O1_OPTIONS, "xla_cpu_use_fusion_emitters": False} if _jaxlib_at_least(0, 10)
+    else O1_OPTIONS)
+"""Options of the programs that run once per run (see the module docstring)."""
+
+
+def jit(fn: Callable | None = None, *, options: dict[str, Any] | None = None,
+        **kwargs: Any) -> Callable:
+    """``jax.jit(fn, compiler_options=options, **kwargs)``, ``options`` defaulting to
+    :data:`COMPILER_OPTIONS`; usable as a decorator with or without arguments.
 
     Example:
       >>> double = jit(lambda x: 2 * x)
@@ -79,8 +92,8 @@ def jit(fn: Callable | None = None, *, o1: bool = False, **kwargs: Any) -> Calla
       3.0
     """
     if fn is None:
-        return functools.partial(jit, o1=o1, **kwargs)
-    options = O1_OPTIONS if o1 else COMPILER_OPTIONS
+        return functools.partial(jit, options=options, **kwargs)
+    options = COMPILER_OPTIONS if options is None else options
     return jax.jit(fn, compiler_options=options or None, **kwargs)
 
 
@@ -174,7 +187,8 @@ class Program:
     never loaded for other code or settings. A file that fails to load is compiled anew.
     Like JAX's cache, the folder must be trusted: loading an executable runs its code.
 
-    Statics are passed by keyword, everything else positionally.
+    ``options`` are the XLA compile options (default :data:`COMPILER_OPTIONS`). Statics are
+    passed by keyword, everything else positionally.
 
     Example:
       >>> double = Program(lambda x, k: k * x, static_argnames=("k",))
@@ -182,8 +196,9 @@ class Program:
       3.0
     """
 
-    def __init__(self, fn: Callable, *, static_argnames: tuple[str, ...] = (),
-                 o1: bool = False, donate_argnums: int | tuple[int, ...] = ()) -> None:
+    def __init__(self, fn: Callable, *, options: dict[str, Any] | None = None,
+                 static_argnames: tuple[str, ...] = (),
+                 donate_argnums: int | tuple[int, ...] = ()) -> None:
         self.name = f"{fn.__module__}.{fn.__qualname__}"
         self.static_argnames = tuple(static_argnames)
 
@@ -192,7 +207,7 @@ class Program:
             self.traces += 1  # runs only while JAX traces
             return fn(*args, **kwargs)
 
-        self.jitted = jit(counted, o1=o1, static_argnames=static_argnames,
+        self.jitted = jit(counted, options=options, static_argnames=static_argnames,
                           donate_argnums=donate_argnums)
         self.traces = 0
         self._compiled: dict[tuple, jax.stages.Compiled] = {}

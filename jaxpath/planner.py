@@ -26,7 +26,7 @@ from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga
 from jaxpath.baseline import numpy_population_cost
-from jaxpath.compiler import Program
+from jaxpath.compiler import O1_OPTIONS, ONCE_OPTIONS, Program
 from jaxpath.cost import CostSettings, check_population, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
 from jaxpath.terrain import Terrain
@@ -190,8 +190,9 @@ def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
     return jax.lax.map(lambda st: ga.run_scan(st, terrain, cs, gs, length), state)
 
 
-_init_batch = Program(_init_runs, o1=True, static_argnames=("cs", "gs", "batched_terrain"))
-_scan_batch = Program(_scan_runs, o1=True, donate_argnums=0,
+_init_batch = Program(_init_runs, options=ONCE_OPTIONS,
+                      static_argnames=("cs", "gs", "batched_terrain"))
+_scan_batch = Program(_scan_runs, options=O1_OPTIONS, donate_argnums=0,
                       static_argnames=("cs", "gs", "length", "batched_terrain"))
 
 
@@ -215,9 +216,9 @@ def _scan_sharded_runs(state, terrain, cs, gs, length, batched_terrain, mesh):
         state, terrain)
 
 
-_init_sharded = Program(_init_sharded_runs, o1=True,
+_init_sharded = Program(_init_sharded_runs, options=ONCE_OPTIONS,
                         static_argnames=("cs", "gs", "batched_terrain", "mesh"))
-_scan_sharded = Program(_scan_sharded_runs, o1=True, donate_argnums=0,
+_scan_sharded = Program(_scan_sharded_runs, options=O1_OPTIONS, donate_argnums=0,
                         static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"))
 
 
@@ -282,7 +283,8 @@ def _evaluate_runs(terrain, points, counts, cs, batched_terrain):
     return jnp.stack([ev.f1, ev.f2, ev.f3, ev.f4, ev.feasible.astype(jnp.float32)], -1)[:, 0]
 
 
-_evaluate_each = Program(_evaluate_runs, o1=True, static_argnames=("cs", "batched_terrain"))
+_evaluate_each = Program(_evaluate_runs, options=ONCE_OPTIONS,
+                         static_argnames=("cs", "batched_terrain"))
 
 
 def dense_check(
