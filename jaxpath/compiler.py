@@ -20,6 +20,7 @@ The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% fast
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import hashlib
 import os
@@ -211,6 +212,7 @@ class Program:
                           donate_argnums=donate_argnums)
         self.traces = 0
         self._compiled: dict[tuple, jax.stages.Compiled] = {}
+        self._pending: dict[tuple, concurrent.futures.Future] = {}
 
     def __call__(self, *args: Any, **static: Any) -> Any:
         return self.compiled(*args, **static)(*args)
@@ -225,27 +227,69 @@ class Program:
 
     def compiled(self, *args: Any, **static: Any) -> jax.stages.Compiled:
         """The compiled program for these statics and arguments: kept, loaded or compiled."""
+        key = self._key(args, static)
+        compiled = self._kept(key)
+        if compiled is None:
+            if key in self._pending:  # compiling in the background (see prepare)
+                compiled = self._pending.pop(key).result()
+            else:
+                compiled = self._store(key, self.lower(*args, **static).compile())
+            self._compiled[key] = compiled
+        return compiled
+
+    def kept(self, *args: Any, **static: Any) -> jax.stages.Compiled | None:
+        """The program if this process holds it or the cache folder has it, else None
+        (nothing is traced or compiled)."""
+        return self._kept(self._key(args, static))
+
+    def _kept(self, key: tuple) -> jax.stages.Compiled | None:
+        compiled = self._compiled.get(key)
+        if compiled is None and key not in self._pending:
+            compiled = self._load(key)
+            if compiled is not None:
+                self._compiled[key] = compiled
+        return compiled
+
+    def prepare(self, *args: Any, **static: Any) -> None:
+        """Start making the program for these statics and arguments (arrays, or
+        ``jax.ShapeDtypeStruct`` with the shardings the arrays will have), so that a later
+        call finds it: loaded here, or lowered here and compiled in a background thread
+        while this one goes on (XLA compiles without holding Python's lock)."""
+        key = self._key(args, static)
+        if key in self._pending or self._kept(key) is not None:
+            return
+        lowered = self.lower(*args, **static)
+        self._pending[key] = _COMPILERS.submit(lambda: self._store(key, lowered.compile()))
+
+    def _key(self, args: tuple, static: dict[str, Any]) -> tuple:
         if set(static) != set(self.static_argnames):
             raise TypeError(f"{self.name}: give exactly the statics {self.static_argnames} "
                             f"by keyword, got {sorted(static)}")
-        key = (tuple((k, _static_key(static[k])) for k in self.static_argnames),
-               _args_key(args))
-        hit = self._compiled.get(key)
-        if hit is not None:
-            return hit
+        return (tuple((k, _static_key(static[k])) for k in self.static_argnames),
+                _args_key(args))
+
+    def _path(self, key: tuple) -> Path | None:
         folder = _programs_folder()
-        path = folder / f"{self._file_key(key)}.pkl" if folder else None
-        compiled = _load(path) if path else None
-        if compiled is None:
-            compiled = self.lower(*args, **static).compile()
-            if path:
-                _save(path, compiled)
-        self._compiled[key] = compiled
+        return folder / f"{self._file_key(key)}.pkl" if folder else None
+
+    def _load(self, key: tuple) -> jax.stages.Compiled | None:
+        path = self._path(key)
+        return _load(path) if path else None
+
+    def _store(self, key: tuple, compiled: jax.stages.Compiled) -> jax.stages.Compiled:
+        path = self._path(key)
+        if path:
+            _save(path, compiled)
         return compiled
 
     def _file_key(self, key: tuple) -> str:
         text = repr((self.name, key, _environment()))
         return hashlib.sha256(text.encode()).hexdigest()[:40]
+
+
+_COMPILERS = concurrent.futures.ThreadPoolExecutor(max_workers=2,
+                                                   thread_name_prefix="jaxpath-compile")
+"""Background compiles of :meth:`Program.prepare`."""
 
 
 def _static_key(value: Any) -> Any:
@@ -262,9 +306,14 @@ def _args_key(args: tuple) -> tuple:
         where = None
         if sharding is not None:
             spec = getattr(sharding, "spec", None)
+            if spec is not None:  # P("runs") and P("runs", None) are the same layout
+                spec = list(spec)
+                while spec and spec[-1] is None:
+                    spec.pop()
             where = (tuple(sorted(d.id for d in sharding.device_set)),
                      None if spec is None else repr(spec))
-        return (np.shape(x), str(getattr(x, "dtype", type(x).__name__)),
+        shape = x.shape if isinstance(x, jax.ShapeDtypeStruct) else np.shape(x)
+        return (tuple(shape), str(getattr(x, "dtype", type(x).__name__)),
                 bool(getattr(x, "weak_type", False)), where)
 
     return (str(tree), tuple(leaf(x) for x in leaves))

@@ -270,8 +270,15 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     valid = np.arange(pts.shape[1] - 1)[None, :] < (np.asarray(counts)[:, None] - 1)
     poly = float((seg * valid).sum(axis=1).max())
     cell = float(np.min(np.asarray(terrain.spacing)))
-    need = max(20 * samples, math.ceil(4.0 * poly / cell) + 1)
+    return _round_samples(max(20 * samples, math.ceil(4.0 * poly / cell) + 1))
+
+
+def _round_samples(need: int) -> int:
     return int(math.ceil(need / 1000) * 1000)
+
+
+CANDIDATES = 16
+"""Best-ranked individuals per run that the dense re-check scores (see :func:`run`)."""
 
 
 def _evaluate_runs(terrain, points, counts, cs, batched_terrain):
@@ -304,7 +311,8 @@ def dense_check(
     return np.asarray(out, np.float64), samples
 
 
-def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
+def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings,
+               candidates: int = CANDIDATES):
     """Each run's best path that passes the dense re-check.
 
     The ``candidates`` best-ranked individuals of every run are re-checked on the dense
@@ -407,7 +415,8 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
     if mesh is None:  # one device: the plain program
         size = n
         place = on_device = _identity
-        init, scan = _init_batch, _scan_batch
+        init, scan, on_mesh = _init_batch, _scan_batch, {}
+        runs_sharding = None
     else:  # pad the runs to a multiple of the device count; shard them over the mesh
         size = -(-n // mesh.size) * mesh.size
         runs_sharding = NamedSharding(mesh, P(RUNS))
@@ -420,8 +429,7 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
             return jax.device_put(x, replicated)
 
         terrain = place(terrain) if batched else on_device(terrain)
-        init = functools.partial(_init_sharded, mesh=mesh)
-        scan = functools.partial(_scan_sharded, mesh=mesh)
+        init, scan, on_mesh = _init_sharded, _scan_sharded, {"mesh": mesh}
 
     def to_host(tree):
         return jax.tree.map(lambda x: np.asarray(x)[:n], jax.device_get(tree))
@@ -430,18 +438,28 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         state, history = io.load_checkpoint(resume, seeds, strat, cs, gs)
         state = place(state)
     else:
-        keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(_pad_runs(seeds, size)))
-        state = init(place(keys), terrain, on_device(jnp.asarray(src)),
-                     on_device(jnp.asarray(dst)), place(jnp.asarray(strat)),
-                     on_device(jnp.int32(gs.n_init)),
-                     on_device(jnp.int32(gs.effective_threshold())), cs=cs, gs=program,
-                     batched_terrain=batched)
+        keys = place(jax.vmap(jax.random.PRNGKey)(jnp.asarray(_pad_runs(seeds, size))))
+        args = (keys, terrain, on_device(jnp.asarray(src)), on_device(jnp.asarray(dst)),
+                place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
+                on_device(jnp.int32(gs.effective_threshold())))
+        static = {"cs": cs, "gs": program, "batched_terrain": batched, **on_mesh}
+        # The scan compiles in the background while the initial population's program
+        # compiles here. Its state has init's output shapes: read from a kept init, else
+        # traced (the trace that init's compile then reuses), laid out like the keys.
+        kept = init.kept(*args, **static)
+        spec = kept.out_info if kept is not None else jax.tree.map(
+            lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type,
+                                           sharding=runs_sharding or keys.sharding),
+            init.jitted.eval_shape(*args, **static))
+        scan.prepare(spec, terrain, cs=cs, gs=program, length=min(chunk, gs.generations),
+                     batched_terrain=batched, **on_mesh)
+        state = init(*args, **static)
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
     while done < gs.generations:
         length = min(chunk, gs.generations - done)
         state, rec = scan(state, terrain, cs=cs, gs=program, length=length,
-                          batched_terrain=batched)
+                          batched_terrain=batched, **on_mesh)
         rec = to_host(rec)
         history.append(rec)
         done += length

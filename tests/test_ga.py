@@ -121,6 +121,15 @@ def test_second_run_with_same_shapes_does_not_recompile(batch):
     assert (planner._scan_batch.traces, planner._init_batch.traces) == before
 
 
+def test_the_scan_compiled_beside_init_is_the_one_the_run_uses():
+    programs = (planner._scan_batch, planner._init_batch)
+    before = [(p.traces, len(p)) for p in programs]
+    jaxpath.run(TERRAIN, SRC, DST, CS, GS.replace(population=24), SEEDS)  # new shapes
+    # One trace and one kept program each: the state's predicted layout matched the real.
+    assert [(p.traces, len(p)) for p in programs] == [(t + 1, n + 1) for t, n in before]
+    assert not planner._scan_batch._pending
+
+
 def test_n_init_and_threshold_share_one_program_and_take_effect():
     gs = dataclasses.replace(GS, generations=30, strategy="threshold_insert_delete")
     a = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=4), SEEDS)

@@ -62,6 +62,10 @@ WORKER = textwrap.dedent('''
         top = np.asarray(ts.heights)[:, [2, 13], [2, 13]].max(axis=0) + 7.0
         src, dst = (2.0, 2.0, float(top[0])), (13.0, 13.0, float(top[1]))
         jaxpath.save_result(jaxpath.run(ts, src, dst, cs, gs, **kw), out + "_batch")
+        from jaxpath import planner  # each program traced once: the prepared scan was used
+        for p in (planner._init_batch, planner._scan_batch, planner._init_sharded,
+                  planner._scan_sharded):
+            assert p.traces == len(p) and not p._pending, (p.name, p.traces, len(p))
 ''')
 
 # Float sums and divisions may differ in the last bit between a program compiled for one
