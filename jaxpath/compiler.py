@@ -14,7 +14,8 @@ kernels, and -O2's extra unrolling and vectorisation buys them nothing. Measured
 of 370 µs a generation. The programs that run once per :func:`jaxpath.run` (the initial
 population and the dense re-check) also leave XLA's fusion emitters off
 (:data:`ONCE_OPTIONS`), which halves their compile (paper grid, 40 runs: 1.3 -> 0.63 s and
-0.70 -> 0.42 s) for the same or a few ms longer run; the scan would run 30-40% slower so.
+0.70 -> 0.42 s). The initial population runs as fast; the dense re-check runs 1.6x slower
+(80 runs: 0.11 -> 0.17 s, 4% of a warm run); the scan would run 30-40% slower so.
 The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% faster.
 """
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 import concurrent.futures
 import functools
 import hashlib
+import inspect
 import os
 import pickle
 import re
@@ -182,11 +184,14 @@ class Program:
     lowering and compiling: JAX's own cache still traces and lowers every program (about
     1.2 s for the paper grid's three programs on 2 cores) before it can look one up.
 
-    A file's name is a hash of the function, the statics' ``repr``, the arguments'
-    structure, shapes, dtypes and devices, the jax and jaxlib versions, ``XLA_FLAGS``,
-    JAX's configuration, the CPU's flags and every jaxpath source file, so a program is
-    never loaded for other code or settings. A file that fails to load is compiled anew.
-    Like JAX's cache, the folder must be trusted: loading an executable runs its code.
+    A file's name is a hash of the function (its qualified name and its module's source),
+    the compile options and donation, the statics' ``repr``, the arguments' structure,
+    shapes, dtypes and devices, the jax and jaxlib versions, ``XLA_FLAGS``, JAX's
+    configuration (global and thread-local), the CPU's flags and every jaxpath source file,
+    so a program is never loaded for other code or settings. Only module-level functions
+    are kept on disk (a lambda or a closure has no name of its own). A file that fails to
+    load is compiled anew and replaced. Like JAX's cache, the folder must be trusted:
+    loading an executable runs its code; delete it to reclaim its space.
 
     ``options`` are the XLA compile options (default :data:`COMPILER_OPTIONS`). Statics are
     passed by keyword, everything else positionally.
@@ -202,6 +207,12 @@ class Program:
                  donate_argnums: int | tuple[int, ...] = ()) -> None:
         self.name = f"{fn.__module__}.{fn.__qualname__}"
         self.static_argnames = tuple(static_argnames)
+        options = COMPILER_OPTIONS if options is None else options
+        # The disk key names the function by its module's source; a lambda or a closure
+        # shares its qualified name with others, so it is kept in memory only.
+        self._identity = None if "<" in fn.__qualname__ else (
+            self.name, _module_source_hash(fn), sorted(options.items()),
+            repr(donate_argnums))
 
         @functools.wraps(fn)
         def counted(*args: Any, **kwargs: Any) -> Any:
@@ -230,10 +241,12 @@ class Program:
         key = self._key(args, static)
         compiled = self._kept(key)
         if compiled is None:
-            if key in self._pending:  # compiling in the background (see prepare)
-                compiled = self._pending.pop(key).result()
+            pending = self._pending.pop(key, None)  # compiling in the background (prepare)
+            if pending is not None:
+                compiled = pending.result()
             else:
-                compiled = self._store(key, self.lower(*args, **static).compile())
+                compiled = self.lower(*args, **static).compile()
+                _save(self._path(key), compiled)
             self._compiled[key] = compiled
         return compiled
 
@@ -241,14 +254,6 @@ class Program:
         """The program if this process holds it or the cache folder has it, else None
         (nothing is traced or compiled)."""
         return self._kept(self._key(args, static))
-
-    def _kept(self, key: tuple) -> jax.stages.Compiled | None:
-        compiled = self._compiled.get(key)
-        if compiled is None and key not in self._pending:
-            compiled = self._load(key)
-            if compiled is not None:
-                self._compiled[key] = compiled
-        return compiled
 
     def prepare(self, *args: Any, **static: Any) -> None:
         """Start making the program for these statics and arguments (arrays, or
@@ -258,33 +263,36 @@ class Program:
         key = self._key(args, static)
         if key in self._pending or self._kept(key) is not None:
             return
-        lowered = self.lower(*args, **static)
-        self._pending[key] = _COMPILERS.submit(lambda: self._store(key, lowered.compile()))
+        lowered, path = self.lower(*args, **static), self._path(key)
+
+        def compile_and_save() -> jax.stages.Compiled:
+            compiled = lowered.compile()
+            _save(path, compiled)
+            return compiled
+
+        self._pending[key] = _COMPILERS.submit(compile_and_save)
+
+    def _kept(self, key: tuple) -> jax.stages.Compiled | None:
+        compiled = self._compiled.get(key)
+        if compiled is None and key not in self._pending:
+            compiled = _load(self._path(key))
+            if compiled is not None:
+                self._compiled[key] = compiled
+        return compiled
 
     def _key(self, args: tuple, static: dict[str, Any]) -> tuple:
         if set(static) != set(self.static_argnames):
             raise TypeError(f"{self.name}: give exactly the statics {self.static_argnames} "
                             f"by keyword, got {sorted(static)}")
         return (tuple((k, _static_key(static[k])) for k in self.static_argnames),
-                _args_key(args))
+                _args_key(args), _trace_context())
 
     def _path(self, key: tuple) -> Path | None:
         folder = _programs_folder()
-        return folder / f"{self._file_key(key)}.pkl" if folder else None
-
-    def _load(self, key: tuple) -> jax.stages.Compiled | None:
-        path = self._path(key)
-        return _load(path) if path else None
-
-    def _store(self, key: tuple, compiled: jax.stages.Compiled) -> jax.stages.Compiled:
-        path = self._path(key)
-        if path:
-            _save(path, compiled)
-        return compiled
-
-    def _file_key(self, key: tuple) -> str:
-        text = repr((self.name, key, _environment()))
-        return hashlib.sha256(text.encode()).hexdigest()[:40]
+        if folder is None or self._identity is None:
+            return None
+        text = repr((self._identity, key, _environment()))
+        return folder / f"{hashlib.sha256(text.encode()).hexdigest()[:40]}.pkl"
 
 
 _COMPILERS = concurrent.futures.ThreadPoolExecutor(max_workers=2,
@@ -294,7 +302,8 @@ _COMPILERS = concurrent.futures.ThreadPoolExecutor(max_workers=2,
 
 def _static_key(value: Any) -> Any:
     if isinstance(value, jax.sharding.Mesh):  # its repr omits which devices
-        return ("mesh", value.axis_names, tuple(d.id for d in value.devices.flat))
+        return ("mesh", value.axis_names, value.devices.shape,
+                tuple(d.id for d in value.devices.flat), repr(value.axis_types))
     return repr(value)
 
 
@@ -319,9 +328,24 @@ def _args_key(args: tuple) -> tuple:
     return (str(tree), tuple(leaf(x) for x in leaves))
 
 
+def _trace_context() -> tuple:
+    """The thread-local JAX settings that ``jax.jit`` keys its cache on (x64, matmul
+    precision, ...), which ``jax.config.values`` does not show; an entry whose ``repr`` is
+    an address (the axis environment) by its type, so the disk key is the same in every
+    process."""
+    try:
+        from jax._src.config import trace_context
+    except ImportError:  # another jax: the global configuration in _environment remains
+        return ()
+    return tuple(type(v).__name__ if " at 0x" in repr(v) else repr(v)
+                 for v in trace_context())
+
+
 def _programs_folder() -> Path | None:
     cache = jax.config.jax_compilation_cache_dir
-    return Path(cache) / PROGRAMS_FOLDER if cache else None
+    if not cache or not jax.config.jax_enable_compilation_cache:
+        return None
+    return Path(cache) / PROGRAMS_FOLDER
 
 
 def _environment() -> tuple:
@@ -344,13 +368,29 @@ def _source_and_cpu() -> tuple[str, str]:
         source.update(f.read_bytes())
     try:
         with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
-            cpu = next((line for line in fh if line.startswith("flags")), "")
+            cpu = next((line for line in fh if line.startswith(("flags", "Features"))), "")
     except OSError:
         cpu = ""
     return source.hexdigest(), hashlib.sha256(cpu.encode()).hexdigest()
 
 
-def _load(path: Path) -> jax.stages.Compiled | None:
+def _module_source_hash(fn: Callable) -> str:
+    """Hash of the source file that defines ``fn`` ("" where it has none)."""
+    try:
+        return hashlib.sha256(Path(inspect.getsourcefile(fn) or "").read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        return ""
+
+
+_LOAD_WARNED = False
+
+
+def _load(path: Path | None) -> jax.stages.Compiled | None:
+    """The executable kept in ``path``; None where there is none or it cannot be loaded
+    (then the file is removed, so that the fresh compile replaces it)."""
+    global _LOAD_WARNED
+    if path is None:
+        return None
     from jax.experimental.serialize_executable import deserialize_and_load
 
     try:
@@ -361,11 +401,19 @@ def _load(path: Path) -> jax.stages.Compiled | None:
                                     execution_devices=[local[i] for i in device_ids])
     except FileNotFoundError:
         return None
-    except Exception:  # noqa: BLE001 - unreadable, truncated, other jaxlib: compile anew
+    except Exception as e:  # noqa: BLE001 - truncated, damaged, from another jaxlib
+        path.unlink(missing_ok=True)
+        if not _LOAD_WARNED:
+            _LOAD_WARNED = True
+            warnings.warn(f"jaxpath could not load the kept program {path.name} ({e!r}); "
+                          "compiling it again", stacklevel=4)
         return None
 
 
-def _save(path: Path, compiled: jax.stages.Compiled) -> None:
+def _save(path: Path | None, compiled: jax.stages.Compiled) -> None:
+    """Keep ``compiled`` in ``path`` (atomically; a failure only warns)."""
+    if path is None:
+        return
     from jax.experimental.serialize_executable import serialize
 
     try:
@@ -377,10 +425,11 @@ def _save(path: Path, compiled: jax.stages.Compiled) -> None:
         try:
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
+            os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide a shared cache from others
             os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
     except Exception as e:  # noqa: BLE001 - a cache that cannot write only costs time
         warnings.warn(f"jaxpath could not keep a compiled program in {path.parent}: {e}",
-                      stacklevel=3)
+                      stacklevel=2)

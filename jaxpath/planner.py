@@ -414,7 +414,9 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
 
     if mesh is None:  # one device: the plain program
         size = n
-        place = on_device = _identity
+        # On the default device, as the programs' outputs are: a resumed (host) state then
+        # has the same layout as a chunk's output, and so the same compiled scan.
+        place = on_device = jax.device_put
         init, scan, on_mesh = _init_batch, _scan_batch, {}
         runs_sharding = None
     else:  # pad the runs to a multiple of the device count; shard them over the mesh
@@ -476,10 +478,6 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
             )
     history = jax.tree.map(lambda *h: np.concatenate(h, axis=1), *history)
     return seeds, strat, to_host(state), history
-
-
-def _identity(x):
-    return x
 
 
 def _result(terrain: Terrain, state: GAState, history: Records, seeds: np.ndarray,

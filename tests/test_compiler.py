@@ -66,11 +66,24 @@ def test_the_executable_is_kept_on_disk_and_loaded_without_tracing(cache):
     assert len(list(cache.glob("*.pkl"))) == 2
     files[0].write_bytes(b"not a program")
     third = Program(_affine, static_argnames=("scale", "shift"))
-    np.testing.assert_array_equal(third(x, scale=0.5, shift=-2.0), want)
+    with pytest.warns(UserWarning, match="could not load the kept program"):
+        np.testing.assert_array_equal(third(x, scale=0.5, shift=-2.0), want)
     assert third.traces == 1
     fourth = Program(_affine, static_argnames=("scale", "shift"))
     fourth(x, scale=0.5, shift=-2.0)
     assert fourth.traces == 0  # the rewritten file loads
+
+
+def test_other_options_or_an_anonymous_function_never_share_a_file(cache):
+    x = jnp.arange(3.0)
+    Program(_affine, static_argnames=("scale", "shift"))(x, scale=1.0, shift=0.0)
+    o1 = Program(_affine, options=compiler.O1_OPTIONS, static_argnames=("scale", "shift"))
+    o1(x, scale=1.0, shift=0.0)
+    assert o1.traces == 1 and len(list(cache.glob("*.pkl"))) == 2
+    for scale in (2.0, 3.0):  # two lambdas of one qualified name: memory only
+        lam = Program(lambda v, s=scale: v * s)
+        np.testing.assert_allclose(lam(x), np.arange(3.0) * scale)
+    assert len(list(cache.glob("*.pkl"))) == 2
 
 
 def test_no_cache_folder_means_nothing_on_disk():

@@ -207,7 +207,11 @@ def test_save_load_and_resume_are_identical(batch, tmp_path):
                                      batched_terrain=False)
     io.save_checkpoint(ck, state, [jax.device_get(rec)], np.asarray(SEEDS), np.zeros(4, int),
                        CS, half)
+    before = planner._scan_batch.traces, len(planner._scan_batch)
     resumed = jaxpath.run(TERRAIN, SRC, DST, CS, half, SEEDS, chunk=40, resume=ck)
+    # The resumed host state and a chunk's output share one compiled scan.
+    added = planner._scan_batch.traces - before[0], len(planner._scan_batch) - before[1]
+    assert added[0] == added[1] <= 1
     np.testing.assert_array_equal(resumed.final.points, batch.final.points)
     np.testing.assert_array_equal(resumed.history.best_cost, batch.history.best_cost)
     # Chunked scanning with checkpoints ends identical to one scan.
