@@ -31,9 +31,7 @@
      one XLA device per core (:func:`jaxpath.compiler.use_host_devices`), timed from
      process start to exit: <= 8 s cold, and
      <= 3 s with JAX's persistent compilation cache warm (a temporary cache folder, the
-     process run twice, the second reported; the folder also holds the planner's kept
-     executables, :class:`jaxpath.compiler.Program`, which the second process loads
-     without tracing); peak memory (the child's ``ru_maxrss`` via
+     process run twice, the second reported); peak memory (the child's ``ru_maxrss`` via
      ``os.wait4``, the largest of the three processes) < 1.5 GB. The two setups differ in
      ``n_init`` (5 and 8, the tables' values), which is traced, so the grid compiles one
      scan program (the child reports how many);

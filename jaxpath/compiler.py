@@ -23,12 +23,8 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
-import hashlib
-import inspect
 import os
-import pickle
 import re
-import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -38,8 +34,8 @@ import jax
 import jaxlib
 import numpy as np
 
-__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "ONCE_OPTIONS", "PROGRAMS_FOLDER", "Program",
-           "jit", "use_cache", "use_host_devices"]
+__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "ONCE_OPTIONS", "Program", "jit", "use_cache",
+           "use_host_devices"]
 
 
 def _has_avx512() -> bool:
@@ -169,32 +165,14 @@ def use_host_devices(count: int | None = None) -> int | None:
     return n
 
 
-PROGRAMS_FOLDER = "jaxpath-programs"
-"""Subfolder of JAX's persistent cache folder where :class:`Program` keeps its executables."""
-
-
 class Program:
     """A jitted function compiled once per (static settings, argument shapes) and kept.
 
-    In this process a compiled program is kept in memory, so a second call with the same
-    statics and argument shapes neither traces nor compiles again (:attr:`traces` counts
-    the traces). When JAX's persistent compilation cache is on (:func:`use_cache`, or
-    ``jax_compilation_cache_dir``), the compiled executable is also written, atomically,
-    to ``<cache>/jaxpath-programs/``, and a later process loads it instead of tracing,
-    lowering and compiling: JAX's own cache still traces and lowers every program (about
-    1.2 s for the paper grid's three programs on 2 cores) before it can look one up.
-
-    A file's name is a hash of the function (its qualified name and its module's source),
-    the compile options and donation, the statics' ``repr``, the arguments' structure,
-    shapes, dtypes and devices, the jax and jaxlib versions, ``XLA_FLAGS``, JAX's
-    configuration (global and thread-local), the CPU's flags and every jaxpath source file,
-    so a program is never loaded for other code or settings. Only module-level functions
-    are kept on disk (a lambda or a closure has no name of its own). A file that fails to
-    load is compiled anew and replaced. Like JAX's cache, the folder must be trusted:
-    loading an executable runs its code; delete it to reclaim its space.
-
-    ``options`` are the XLA compile options (default :data:`COMPILER_OPTIONS`). Statics are
-    passed by keyword, everything else positionally.
+    A second call with the same statics and argument shapes neither traces nor compiles
+    again (:attr:`traces` counts the traces), and :meth:`prepare` compiles a program in a
+    background thread ahead of its first call, so that two programs compile side by side.
+    Statics are passed by keyword, everything else positionally; ``options`` are the XLA
+    compile options (default :data:`COMPILER_OPTIONS`).
 
     Example:
       >>> double = Program(lambda x, k: k * x, static_argnames=("k",))
@@ -207,12 +185,6 @@ class Program:
                  donate_argnums: int | tuple[int, ...] = ()) -> None:
         self.name = f"{fn.__module__}.{fn.__qualname__}"
         self.static_argnames = tuple(static_argnames)
-        options = COMPILER_OPTIONS if options is None else options
-        # The disk key names the function by its module's source; a lambda or a closure
-        # shares its qualified name with others, so it is kept in memory only.
-        self._identity = None if "<" in fn.__qualname__ else (
-            self.name, _module_source_hash(fn), sorted(options.items()),
-            repr(donate_argnums))
 
         @functools.wraps(fn)
         def counted(*args: Any, **kwargs: Any) -> Any:
@@ -229,7 +201,7 @@ class Program:
         return self.compiled(*args, **static)(*args)
 
     def __len__(self) -> int:
-        """Programs compiled or loaded in this process."""
+        """Programs compiled in this process."""
         return len(self._compiled)
 
     def lower(self, *args: Any, **static: Any) -> jax.stages.Lowered:
@@ -237,48 +209,30 @@ class Program:
         return self.jitted.lower(*args, **static)
 
     def compiled(self, *args: Any, **static: Any) -> jax.stages.Compiled:
-        """The compiled program for these statics and arguments: kept, loaded or compiled."""
+        """The compiled program for these statics and arguments: kept or compiled."""
         key = self._key(args, static)
-        compiled = self._kept(key)
+        compiled = self._compiled.get(key)
         if compiled is None:
             pending = self._pending.pop(key, None)  # compiling in the background (prepare)
-            if pending is not None:
-                compiled = pending.result()
-            else:
-                compiled = self.lower(*args, **static).compile()
-                _save(self._path(key), compiled)
+            compiled = (pending.result() if pending is not None
+                        else self.lower(*args, **static).compile())
             self._compiled[key] = compiled
         return compiled
 
     def kept(self, *args: Any, **static: Any) -> jax.stages.Compiled | None:
-        """The program if this process holds it or the cache folder has it, else None
-        (nothing is traced or compiled)."""
-        return self._kept(self._key(args, static))
+        """The program if this process holds it, else None (nothing is traced or
+        compiled)."""
+        return self._compiled.get(self._key(args, static))
 
     def prepare(self, *args: Any, **static: Any) -> None:
-        """Start making the program for these statics and arguments (arrays, or
+        """Start compiling the program for these statics and arguments (arrays, or
         ``jax.ShapeDtypeStruct`` with the shardings the arrays will have), so that a later
-        call finds it: loaded here, or lowered here and compiled in a background thread
-        while this one goes on (XLA compiles without holding Python's lock)."""
+        call finds it: lowered here, compiled in a background thread while this one goes
+        on (XLA compiles without holding Python's lock)."""
         key = self._key(args, static)
-        if key in self._pending or self._kept(key) is not None:
+        if key in self._pending or key in self._compiled:
             return
-        lowered, path = self.lower(*args, **static), self._path(key)
-
-        def compile_and_save() -> jax.stages.Compiled:
-            compiled = lowered.compile()
-            _save(path, compiled)
-            return compiled
-
-        self._pending[key] = _COMPILERS.submit(compile_and_save)
-
-    def _kept(self, key: tuple) -> jax.stages.Compiled | None:
-        compiled = self._compiled.get(key)
-        if compiled is None and key not in self._pending:
-            compiled = _load(self._path(key))
-            if compiled is not None:
-                self._compiled[key] = compiled
-        return compiled
+        self._pending[key] = _COMPILERS.submit(self.lower(*args, **static).compile)
 
     def _key(self, args: tuple, static: dict[str, Any]) -> tuple:
         if set(static) != set(self.static_argnames):
@@ -286,13 +240,6 @@ class Program:
                             f"by keyword, got {sorted(static)}")
         return (tuple((k, _static_key(static[k])) for k in self.static_argnames),
                 _args_key(args), _trace_context())
-
-    def _path(self, key: tuple) -> Path | None:
-        folder = _programs_folder()
-        if folder is None or self._identity is None:
-            return None
-        text = repr((self._identity, key, _environment()))
-        return folder / f"{hashlib.sha256(text.encode()).hexdigest()[:40]}.pkl"
 
 
 _COMPILERS = concurrent.futures.ThreadPoolExecutor(max_workers=2,
@@ -330,106 +277,9 @@ def _args_key(args: tuple) -> tuple:
 
 def _trace_context() -> tuple:
     """The thread-local JAX settings that ``jax.jit`` keys its cache on (x64, matmul
-    precision, ...), which ``jax.config.values`` does not show; an entry whose ``repr`` is
-    an address (the axis environment) by its type, so the disk key is the same in every
-    process."""
+    precision, ...)."""
     try:
         from jax._src.config import trace_context
-    except ImportError:  # another jax: the global configuration in _environment remains
+    except ImportError:  # another jax: the statics and shapes alone
         return ()
-    return tuple(type(v).__name__ if " at 0x" in repr(v) else repr(v)
-                 for v in trace_context())
-
-
-def _programs_folder() -> Path | None:
-    cache = jax.config.jax_compilation_cache_dir
-    if not cache or not jax.config.jax_enable_compilation_cache:
-        return None
-    return Path(cache) / PROGRAMS_FOLDER
-
-
-def _environment() -> tuple:
-    """What, besides the call, decides the executable."""
-    config = tuple(sorted((k, repr(v)) for k, v in jax.config.values.items()
-                          if "cache" not in k and "log" not in k))
-    backend = jax.devices()[0].client
-    return (jax.__version__, jaxlib.__version__, os.environ.get("XLA_FLAGS", ""), config,
-            backend.platform, backend.platform_version, jax.devices()[0].device_kind,
-            *_source_and_cpu())
-
-
-@functools.cache
-def _source_and_cpu() -> tuple[str, str]:
-    """Hashes of every jaxpath source file and of the CPU's flags (read once)."""
-    source = hashlib.sha256()
-    package = Path(__file__).resolve().parent
-    for f in sorted(package.rglob("*.py")):
-        source.update(f.relative_to(package).as_posix().encode())
-        source.update(f.read_bytes())
-    try:
-        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
-            cpu = next((line for line in fh if line.startswith(("flags", "Features"))), "")
-    except OSError:
-        cpu = ""
-    return source.hexdigest(), hashlib.sha256(cpu.encode()).hexdigest()
-
-
-def _module_source_hash(fn: Callable) -> str:
-    """Hash of the source file that defines ``fn`` ("" where it has none)."""
-    try:
-        return hashlib.sha256(Path(inspect.getsourcefile(fn) or "").read_bytes()).hexdigest()
-    except (OSError, TypeError):
-        return ""
-
-
-_LOAD_WARNED = False
-
-
-def _load(path: Path | None) -> jax.stages.Compiled | None:
-    """The executable kept in ``path``; None where there is none or it cannot be loaded
-    (then the file is removed, so that the fresh compile replaces it)."""
-    global _LOAD_WARNED
-    if path is None:
-        return None
-    from jax.experimental.serialize_executable import deserialize_and_load
-
-    try:
-        with open(path, "rb") as f:
-            payload, in_tree, out_tree, device_ids = pickle.load(f)
-        local = {d.id: d for d in jax.local_devices()}
-        return deserialize_and_load(payload, in_tree, out_tree,
-                                    execution_devices=[local[i] for i in device_ids])
-    except FileNotFoundError:
-        return None
-    except Exception as e:  # noqa: BLE001 - truncated, damaged, from another jaxlib
-        path.unlink(missing_ok=True)
-        if not _LOAD_WARNED:
-            _LOAD_WARNED = True
-            warnings.warn(f"jaxpath could not load the kept program {path.name} ({e!r}); "
-                          "compiling it again", stacklevel=4)
-        return None
-
-
-def _save(path: Path | None, compiled: jax.stages.Compiled) -> None:
-    """Keep ``compiled`` in ``path`` (atomically; a failure only warns)."""
-    if path is None:
-        return
-    from jax.experimental.serialize_executable import serialize
-
-    try:
-        payload, in_tree, out_tree = serialize(compiled)
-        devices = [d.id for d in compiled.runtime_executable().local_devices()]
-        data = pickle.dumps((payload, in_tree, out_tree, devices))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide a shared cache from others
-            os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except Exception as e:  # noqa: BLE001 - a cache that cannot write only costs time
-        warnings.warn(f"jaxpath could not keep a compiled program in {path.parent}: {e}",
-                      stacklevel=2)
+    return trace_context()

@@ -372,7 +372,6 @@ def test_plan_fills_the_compilation_cache_and_reuses_it(tmp_path):
     assert first.returncode == 0, first.stderr
     entries = sorted(p.name for p in cache.iterdir())
     assert entries  # the GA's programs compile for longer than the 0.5 s threshold
-    assert list((cache / "jaxpath-programs").glob("*.pkl"))  # and are kept whole
     second = subprocess.run([*cmd, "--out", str(tmp_path / "b")], capture_output=True,
                             text=True, timeout=600, env=env)
     assert second.returncode == 0, second.stderr
