@@ -11,19 +11,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import optax
 
 from jaxpath import operators as ops
 from jaxpath import spline
 from jaxpath.cost import CostSettings, box, evaluate_population, normalise
 from jaxpath.cost import _bounds as cost_bounds
 from jaxpath.terrain import Terrain
-
-if TYPE_CHECKING:
-    import optax
 
 __all__ = ["DRAW_BLOCK", "RESCORE_BLOCK", "STRATEGIES", "GASettings", "GAState", "Records",
            "init", "program_settings", "run_scan", "step", "uniforms"]
@@ -174,10 +172,6 @@ class GASettings:
 
     def schedule(self) -> optax.Schedule:
         """Factor on ``update_step`` and ``update_noise`` per generation (optax schedule)."""
-        # Imported here: it takes 0.09 s, which a process that loads its kept programs
-        # (jaxpath.compiler.Program) never traces a schedule to need.
-        import optax
-
         g, f = self.generations, self.anneal_final
         if self.anneal == "linear":
             return optax.linear_schedule(1.0, f, g)
