@@ -270,15 +270,8 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     valid = np.arange(pts.shape[1] - 1)[None, :] < (np.asarray(counts)[:, None] - 1)
     poly = float((seg * valid).sum(axis=1).max())
     cell = float(np.min(np.asarray(terrain.spacing)))
-    return _round_samples(max(20 * samples, math.ceil(4.0 * poly / cell) + 1))
-
-
-def _round_samples(need: int) -> int:
+    need = max(20 * samples, math.ceil(4.0 * poly / cell) + 1)
     return int(math.ceil(need / 1000) * 1000)
-
-
-CANDIDATES = 16
-"""Best-ranked individuals per run that the dense re-check scores (see :func:`run`)."""
 
 
 def _evaluate_runs(terrain, points, counts, cs, batched_terrain):
@@ -311,8 +304,7 @@ def dense_check(
     return np.asarray(out, np.float64), samples
 
 
-def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings,
-               candidates: int = CANDIDATES):
+def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
     """Each run's best path that passes the dense re-check.
 
     The ``candidates`` best-ranked individuals of every run are re-checked on the dense
