@@ -7,16 +7,20 @@ fusions and slower to compile (``evaluate_population`` at N = 4096, S = 100 on 2
 program (``jax.jit(compiler_options=...)``), so it never changes a user's other JAX code,
 and it only changes the order of float sums (every reference test holds either way).
 
-The GA's generation scans compile at LLVM -O1 (:data:`O1_OPTIONS`): they are many small
-kernels, and -O2's extra unrolling and vectorisation buys them nothing. Measured on 2 cores
-(population 200, 1000 generations): the paper's λ = 1 scan compiles in 3.0 s instead of
-4.2 s at the same 32 µs a generation; λ = 12 in 3.5 s instead of 5.7 s and runs 250 instead
-of 370 µs a generation. The initial population, which runs once per :func:`jaxpath.run`,
-also leaves XLA's fusion emitters off (:data:`ONCE_OPTIONS`): paper grid, 40 runs, compile
-0.74 -> 0.51 s for a run of 0.03 -> 0.055 s. The dense re-check keeps them (O1): 0.1 s more
-to compile, 0.06 s less to run (1280 paths x 2000 samples: 0.15 -> 0.09 s), which pays
-from the second run of a process or a warm compilation cache; the scan would run 30-40%
-slower without them.
+The GA's generation scans (:data:`SCAN_OPTIONS`) leave XLA's fusion emitters off and keep
+LLVM's default -O2. They are about 160 small kernels, and with the emitters on each kernel
+is its own LLVM module with a fixed cost of 5-10 ms to compile; without them the kernels
+share a few modules. Measured on 2 cores (population 200): the paper's λ = 1 scan (40 runs x
+1000 generations) compiles in 1.2 s instead of 1.8 s (emitters on, -O1) and runs 0.74
+instead of 0.80 s; λ = 12 and λ = 100 compile 0.6 s faster and run as fast or faster
+(175 and 760 µs a generation instead of 178 and 895). With the emitters off, -O1 would
+run the scan 30-40% slower: LLVM's loop vectorizer runs from -O2.
+The initial population, which runs once per :func:`jaxpath.run`, is compiled at -O1
+without the emitters (:data:`ONCE_OPTIONS`): paper grid, 40 runs, compile 0.74 -> 0.51 s
+for a run of 0.03 -> 0.055 s. The dense re-check keeps the emitters at -O1
+(:data:`O1_OPTIONS`): 0.1 s more to compile, 0.06 s less to run (1280 paths x 2000
+samples: 0.15 -> 0.09 s), which pays from the second run of a process or a warm
+compilation cache.
 The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% faster.
 """
 
@@ -38,9 +42,8 @@ import jax.numpy as jnp
 import jaxlib
 import numpy as np
 
-__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "ONCE_OPTIONS", "Program", "jit", "reduce_together",
-           "use_cache",
-           "use_host_devices"]
+__all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "ONCE_OPTIONS", "SCAN_OPTIONS", "Program", "jit",
+           "reduce_together", "use_cache", "use_host_devices"]
 
 
 def _has_avx512() -> bool:
@@ -76,13 +79,19 @@ COMPILER_OPTIONS: dict[str, Any] = _options()
 
 
 O1_OPTIONS: dict[str, Any] = {**COMPILER_OPTIONS, "xla_backend_optimization_level": 1}
-"""Options of the generation scans: LLVM -O1 (see the module docstring)."""
+"""Options of the dense re-check: LLVM -O1 (see the module docstring)."""
 
 
 ONCE_OPTIONS: dict[str, Any] = (
     {**O1_OPTIONS, "xla_cpu_use_fusion_emitters": False} if _jaxlib_at_least(0, 10)
     else O1_OPTIONS)
 """Options of the initial population's program (see the module docstring)."""
+
+
+SCAN_OPTIONS: dict[str, Any] = (
+    {**COMPILER_OPTIONS, "xla_cpu_use_fusion_emitters": False} if _jaxlib_at_least(0, 10)
+    else O1_OPTIONS)
+"""Options of the generation scans (see the module docstring)."""
 
 
 def jit(fn: Callable | None = None, *, options: dict[str, Any] | None = None,

@@ -26,7 +26,7 @@ from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga
 from jaxpath.baseline import numpy_population_cost
-from jaxpath.compiler import O1_OPTIONS, ONCE_OPTIONS, Program
+from jaxpath.compiler import O1_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS, Program
 from jaxpath.cost import CostSettings, check_population, evaluate_population
 from jaxpath.ga import GASettings, GAState, Records
 from jaxpath.terrain import Terrain
@@ -193,7 +193,7 @@ def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
 
 _init_batch = Program(_init_runs, options=ONCE_OPTIONS,
                       static_argnames=("cs", "gs", "batched_terrain"))
-_scan_batch = Program(_scan_runs, options=O1_OPTIONS, donate_argnums=0,
+_scan_batch = Program(_scan_runs, options=SCAN_OPTIONS, donate_argnums=0,
                       static_argnames=("cs", "gs", "length", "batched_terrain"))
 
 
@@ -219,7 +219,7 @@ def _scan_sharded_runs(state, terrain, cs, gs, length, batched_terrain, mesh):
 
 _init_sharded = Program(_init_sharded_runs, options=ONCE_OPTIONS,
                         static_argnames=("cs", "gs", "batched_terrain", "mesh"))
-_scan_sharded = Program(_scan_sharded_runs, options=O1_OPTIONS, donate_argnums=0,
+_scan_sharded = Program(_scan_sharded_runs, options=SCAN_OPTIONS, donate_argnums=0,
                         static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"))
 
 
