@@ -95,7 +95,21 @@ def _as_seeds(seeds) -> np.ndarray:
         raise ValueError(f"seeds must be a non-empty 1-D sequence of integers, got {seeds!r}")
     if not np.issubdtype(arr.dtype, np.integer):
         raise ValueError(f"seeds must be integers, got dtype {arr.dtype}")
+    # A seed is a 32-bit integer, as jax.random.PRNGKey takes it here (without x64):
+    # a larger one would silently share its key with another seed.
+    lo, hi = np.iinfo(np.int32).min, np.iinfo(np.int32).max
+    out = (arr < lo) | (arr > hi)
+    if out.any():
+        i = int(np.argmax(out))
+        raise ValueError(f"seeds[{i}]={int(arr[i])} is outside the 32-bit range [{lo}, {hi}]")
     return arr.astype(np.int64)
+
+
+def _seed_keys(seeds: np.ndarray) -> np.ndarray:
+    """``jax.random.PRNGKey(seed)`` of each 32-bit seed, ``(B, 2)`` uint32, made on the host:
+    threefry's key of such a seed is ``(0, seed mod 2^32)``, and an eager vmap of PRNGKey
+    would compile a program (about 0.05 s in a fresh process)."""
+    return np.stack([np.zeros(seeds.shape, np.uint32), seeds.astype(np.uint32)], axis=-1)
 
 
 def _as_strategies(strategies, default: str, batch: int) -> np.ndarray:
@@ -435,7 +449,7 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         state, history = io.load_checkpoint(resume, seeds, strat, cs, gs)
         state = place(state)
     else:
-        keys = place(jax.vmap(jax.random.PRNGKey)(jnp.asarray(_pad_runs(seeds, size))))
+        keys = place(_seed_keys(_pad_runs(seeds, size)))
         args = (keys, terrain, on_device(jnp.asarray(src)), on_device(jnp.asarray(dst)),
                 place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
                 on_device(jnp.int32(gs.effective_threshold())))

@@ -153,3 +153,17 @@ def test_typed_keys_draw_as_their_raw_words_and_other_prngs_are_refused():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="two uint32 words"):
         draws(jax.random.key(3, impl="rbg"), jnp.arange(4), gs)
+
+
+def test_seed_keys_are_jax_prng_keys_and_large_seeds_are_refused():
+    """The planner builds each run's key on the host; it must be jax.random.PRNGKey's."""
+    from jaxpath import planner
+
+    seeds = np.array([0, 1, 5, 12345, -1, -7, 2**31 - 1, -(2**31)])
+    keys = planner._seed_keys(planner._as_seeds(seeds))
+    expected = np.stack([np.asarray(jax.random.PRNGKey(int(s))) for s in seeds])
+    assert keys.dtype == np.uint32
+    np.testing.assert_array_equal(keys, expected)
+    for bad in (2**31, -(2**31) - 1, 2**40):
+        with pytest.raises(ValueError, match=f"seeds\\[1\\]={bad} is outside the 32-bit range"):
+            planner._as_seeds([0, bad])
