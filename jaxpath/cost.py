@@ -504,8 +504,15 @@ def evaluate(terrain: Terrain, points, counts, settings: CostSettings) -> Evalua
       0.0
     """
     check_population(points, counts, settings)
-    return _evaluate(terrain, jnp.asarray(points, jnp.float32), jnp.asarray(counts, jnp.int32),
-                     settings)
+    return _evaluate(terrain, _typed(points, jnp.float32), _typed(counts, jnp.int32), settings)
+
+
+def _typed(x, dtype) -> jax.Array | np.ndarray:
+    """``x`` as ``dtype``: host arrays stay NumPy, for the compiled call to transfer in its
+    C++ dispatch (faster than ``jnp.asarray`` first: 3-5% of a call at N = 4096)."""
+    if isinstance(x, jax.Array):
+        return x if x.dtype == dtype else x.astype(dtype)
+    return np.asarray(x, dtype)
 
 
 def segment_costs(sample_cost: jax.Array, counts: jax.Array, settings: CostSettings) -> jax.Array:
