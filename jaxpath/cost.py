@@ -369,8 +369,7 @@ def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
     iy = jnp.clip(jnp.floor(fy), 0, ny - 2).astype(jnp.int32)
     tx, ty = fx - ix, fy - iy
     base = iy * nx + ix
-    h00, h01 = jnp.take(flat, base), jnp.take(flat, base + 1)
-    h10, h11 = jnp.take(flat, base + nx), jnp.take(flat, base + nx + 1)
+    h00, h01, h10, h11 = (jnp.take(flat, base + d, mode="clip") for d in (0, 1, nx, nx + 1))
     ground = (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
     cx = jnp.round(fx).astype(jnp.int32)
     cy = jnp.round(fy).astype(jnp.int32)
@@ -383,7 +382,7 @@ def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
             for b in range(-r, r + 1):
                 jx = jnp.clip(cx + b, 0, nx - 1)
                 dx2 = (x - (terrain.origin[0] + jx * terrain.spacing[0])) ** 2
-                d2 = dx2 + dy2 + (z - jnp.take(flat, jy * nx + jx)) ** 2
+                d2 = dx2 + dy2 + (z - jnp.take(flat, jy * nx + jx, mode="clip")) ** 2
                 best = d2 if best is None else jnp.minimum(best, d2)
         return jnp.maximum(0.0, (d_min - jnp.sqrt(best)) / d_min)
 

@@ -51,7 +51,7 @@ def _row(a: jax.Array, i: jax.Array) -> jax.Array:
 
 def _shift_rows(points: jax.Array, src: jax.Array) -> jax.Array:
     """``points[clip(src)]`` row by row: the gather every length-changing operator uses."""
-    return jnp.take(points, jnp.clip(src, 0, points.shape[0] - 1), axis=0)
+    return jnp.take(points, src, axis=0, mode="clip")
 
 
 def crossover(

@@ -159,6 +159,5 @@ def height_at(terrain: Terrain, x: jax.Array, y: jax.Array) -> jax.Array:
     # Flat takes: they trace in half the time of 2-D fancy indexing (same gathered values).
     flat = h.reshape(-1)
     base = iy * nx + ix
-    h00, h01 = jnp.take(flat, base), jnp.take(flat, base + 1)
-    h10, h11 = jnp.take(flat, base + nx), jnp.take(flat, base + nx + 1)
+    h00, h01, h10, h11 = (jnp.take(flat, base + d, mode="clip") for d in (0, 1, nx, nx + 1))
     return (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
