@@ -13,8 +13,8 @@ is its own LLVM module with a fixed cost of 5-10 ms to compile; without them the
 share a few modules. Measured on 2 cores (population 200): the paper's λ = 1 scan (40 runs x
 1000 generations) compiles in 1.2 s instead of 1.8 s (emitters on, -O1) and runs 0.74
 instead of 0.80 s; λ = 12 and λ = 100 compile 0.6 s faster and run as fast or faster
-(175 and 760 µs a generation instead of 178 and 895). With the emitters off, -O1 would
-run the scan 30-40% slower: LLVM's loop vectorizer runs from -O2.
+(175 and 760 µs a generation instead of 178 and 895). Without the emitters -O1 runs the
+paper scan in 1.11-1.19 s: LLVM's loop vectorizer only runs from -O2.
 The initial population, which runs once per :func:`jaxpath.run`, is compiled at -O1
 without the emitters (:data:`ONCE_OPTIONS`): paper grid, 40 runs, compile 0.74 -> 0.51 s
 for a run of 0.03 -> 0.055 s. The dense re-check keeps the emitters at -O1
