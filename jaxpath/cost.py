@@ -38,7 +38,7 @@ import numpy as np
 
 from jaxpath import spline
 from jaxpath.compiler import jit, reduce_together
-from jaxpath.terrain import Terrain, grid_coords
+from jaxpath.terrain import Terrain, bilinear, grid_coords
 
 __all__ = [
     "CostSettings",
@@ -365,12 +365,7 @@ def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
     ny, nx = h.shape
     flat = h.reshape(-1)
     fx, fy = grid_coords(terrain, x, y)
-    ix = jnp.clip(jnp.floor(fx), 0, nx - 2).astype(jnp.int32)
-    iy = jnp.clip(jnp.floor(fy), 0, ny - 2).astype(jnp.int32)
-    tx, ty = fx - ix, fy - iy
-    base = iy * nx + ix
-    h00, h01, h10, h11 = (jnp.take(flat, base + d, mode="clip") for d in (0, 1, nx, nx + 1))
-    ground = (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
+    ground = bilinear(terrain, fx, fy)
     cx = jnp.round(fx).astype(jnp.int32)
     cy = jnp.round(fy).astype(jnp.int32)
 

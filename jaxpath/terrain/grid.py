@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Terrain", "grid_coords", "height_at"]
+__all__ = ["Terrain", "bilinear", "grid_coords", "height_at"]
 
 
 @jax.tree_util.register_dataclass
@@ -149,9 +149,13 @@ def height_at(terrain: Terrain, x: jax.Array, y: jax.Array) -> jax.Array:
 
     Points outside the grid take the height at the nearest edge (clamped coordinates).
     """
+    return bilinear(terrain, *grid_coords(terrain, x, y))
+
+
+def bilinear(terrain: Terrain, fx: jax.Array, fy: jax.Array) -> jax.Array:
+    """Bilinear terrain height at fractional grid coordinates (from :func:`grid_coords`)."""
     h = terrain.heights
     ny, nx = h.shape
-    fx, fy = grid_coords(terrain, x, y)
     ix = jnp.clip(jnp.floor(fx), 0, nx - 2).astype(jnp.int32)
     iy = jnp.clip(jnp.floor(fy), 0, ny - 2).astype(jnp.int32)
     tx = fx - ix
