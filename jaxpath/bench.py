@@ -30,9 +30,12 @@
      in a fresh ``python -c`` process that, like ``jaxpath reproduce``, splits the host into
      one XLA device per core (:func:`jaxpath.compiler.use_host_devices`), timed from
      process start to exit: <= 8 s cold, and
-     <= 3 s with JAX's persistent compilation cache warm (a temporary cache folder, the
-     process run twice, the second reported); peak memory (the child's ``ru_maxrss`` via
-     ``os.wait4``, the largest of the three processes) < 1.5 GB. The two setups differ in
+     <= 3 s with the caches warm: like ``jaxpath reproduce``, the child turns on JAX's
+     persistent compilation cache and jaxpath's program store in it
+     (:func:`jaxpath.compiler.use_cache`) in a temporary folder, runs twice, and the second
+     is reported; a third warm process with the store off times JAX's cache alone. Peak
+     memory (the child's ``ru_maxrss`` via ``os.wait4``, the largest of the first three
+     processes) < 1.5 GB. The two setups differ in
      ``n_init`` (5 and 8, the tables' values), which is traced, so the grid compiles one
      scan program (the child reports how many);
   c. compile time of one GA configuration: ``jaxpath.planner._scan_batch.lower(...)`` and
@@ -344,11 +347,14 @@ t_start = time.perf_counter()
 import dataclasses, json, sys
 args = json.loads(sys.argv[1])
 import jax
-from jaxpath.compiler import use_host_devices
+from jaxpath.compiler import use_cache, use_host_devices
 use_host_devices()  # as `jaxpath reproduce` and scripts/reproduce_paper.py do
 if args["cache_dir"]:
-    jax.config.update("jax_compilation_cache_dir", args["cache_dir"])
+    use_cache(args["cache_dir"])  # as they do, in a folder of its own
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+    if not args["store"]:  # JAX's cache alone
+        from jaxpath.compiler import use_store
+        use_store(None)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 import numpy as np
 import jaxpath
@@ -437,11 +443,12 @@ def bench_grid(*, generations: int = 1000, population: int = 200, seeds: int = 1
                log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
     """Target b: the paper's grid in fresh processes (see the module docstring).
 
-    Returns ``{"cold", "cache_fill", "cached"}`` (each :func:`_run_child`'s dict) and the
-    settings.
+    Returns ``{"cold", "cache_fill", "cached", "jax_cache_only"}`` (each
+    :func:`_run_child`'s dict; the last a warm process with JAX's cache but without
+    jaxpath's program store, :func:`jaxpath.compiler.use_store`) and the settings.
     """
     args = {"generations": generations, "population": population, "seeds": seeds,
-            "offspring_pairs": offspring_pairs, "cache_dir": None}
+            "offspring_pairs": offspring_pairs, "cache_dir": None, "store": True}
     runs = 4 * seeds
     what = f"2 terrains x {runs} runs x {generations} generations, population {population}"
     out: dict[str, Any] = {"generations": generations, "population": population,
@@ -455,6 +462,8 @@ def bench_grid(*, generations: int = 1000, population: int = 200, seeds: int = 1
         out["cache_fill"] = _run_child(_GRID_CHILD, args)
         log(f"grid: {what}, persistent compilation cache warm")
         out["cached"] = _run_child(_GRID_CHILD, args)
+        log(f"grid: {what}, JAX's compilation cache warm, jaxpath's program store off")
+        out["jax_cache_only"] = _run_child(_GRID_CHILD, {**args, "store": False})
         out["cache_bytes"] = sum(f.stat().st_size for f in Path(cache).rglob("*")
                                  if f.is_file())
     return out
@@ -611,7 +620,8 @@ def bench_targets(cost_rows: Sequence[dict] | None = None, *, quick: bool = Fals
                 child=grid["cold"]["child"]),
         _target("b2", "paper grid wall, compilation cache warm", grid["cached"]["wall_s"],
                 TARGETS["grid_cached_s"], "<=", "s", grid_set + " (2nd of 2 with the cache)",
-                cache_fill_s=grid["cache_fill"]["wall_s"], child=grid["cached"]["child"]),
+                cache_fill_s=grid["cache_fill"]["wall_s"],
+                jax_cache_only_s=grid["jax_cache_only"]["wall_s"], child=grid["cached"]["child"]),
         _target("b3", "paper grid peak memory (max RSS)", peak, TARGETS["grid_peak_bytes"],
                 "<", "bytes", grid_set, per_process=dict(zip(
                     ("cold", "cache_fill", "cached"), peaks, strict=True))),
@@ -869,7 +879,8 @@ def _format_targets(t: dict[str, Any]) -> list[str]:
         + f"; {cold.get('scan_programs')} scan program(s) compiled for the setups' n_init "
         f"{[x['n_init'] for x in cold.get('terrains', [])]}); filling the cache "
         f"{g['cache_fill']['wall_s']:.1f} s, warm cache {g['cached']['wall_s']:.1f} s "
-        f"(cache {g.get('cache_bytes', 0) / 1e6:.1f} MB); peak RSS cold / fill / warm "
+        f"(cache {g.get('cache_bytes', 0) / 1e6:.1f} MB; JAX's cache alone, without the "
+        f"program store, {g['jax_cache_only']['wall_s']:.1f} s); peak RSS cold / fill / warm "
         + " / ".join(_value(v, "bytes") for v in by["b3"]["per_process"].values()) + ".",
         f"c: lower {c['lower_s']:.2f} s + XLA compile {c['compile_s']:.2f} s (init's first "
         f"call {c['init_s']:.2f} s)"

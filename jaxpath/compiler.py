@@ -30,8 +30,11 @@ import concurrent.futures
 import contextlib
 import functools
 import gc
+import hashlib
 import os
+import pickle
 import re
+import tempfile
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -43,7 +46,7 @@ import jaxlib
 import numpy as np
 
 __all__ = ["COMPILER_OPTIONS", "O1_OPTIONS", "ONCE_OPTIONS", "SCAN_OPTIONS", "Program", "jit",
-           "reduce_together", "use_cache", "use_host_devices"]
+           "reduce_together", "use_cache", "use_host_devices", "use_store"]
 
 
 def _has_avx512() -> bool:
@@ -154,7 +157,9 @@ def reduce_together(xs: Sequence[jax.Array], ops: Sequence[str], axis: int
 
 def use_cache(path: str | Path | None = None) -> Path | None:
     """Turn on JAX's persistent compilation cache, so a later process with the same settings
-    and shapes loads its programs instead of compiling them (the command line does this).
+    and shapes loads its programs instead of compiling them (the command line does this),
+    and the store of :class:`Program` executables in its ``jaxpath-programs`` subfolder
+    (:func:`use_store`).
 
     ``path``: the folder; default ``$JAXPATH_CACHE_DIR``, else ``$XDG_CACHE_HOME/jaxpath/xla``
     (``~/.cache/jaxpath/xla``). ``JAXPATH_CACHE_DIR=""`` turns the cache off, and a cache
@@ -163,6 +168,7 @@ def use_cache(path: str | Path | None = None) -> Path | None:
     """
     current = jax.config.jax_compilation_cache_dir
     if current:
+        use_store(Path(current) / STORE_FOLDER)
         return Path(current)
     if path is None:
         env = os.environ.get("JAXPATH_CACHE_DIR")
@@ -182,6 +188,7 @@ def use_cache(path: str | Path | None = None) -> Path | None:
     # JAX's environment variable is kept).
     if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    use_store(path / STORE_FOLDER)
     return path
 
 
@@ -252,6 +259,10 @@ class Program:
         self.jitted = jit(counted, options=options, static_argnames=static_argnames,
                           donate_argnums=donate_argnums)
         self.traces = 0
+        # What else makes the program: its source and options (the store's key).
+        self._identity = (self.name, _source_digest(fn),
+                          repr(sorted((COMPILER_OPTIONS if options is None else options).items())),
+                          repr(donate_argnums))
         self._compiled: dict[tuple, jax.stages.Compiled] = {}
         self._pending: dict[tuple, concurrent.futures.Future] = {}
 
@@ -273,30 +284,63 @@ class Program:
             return self.jitted.eval_shape(*args, **static)
 
     def compiled(self, *args: Any, **static: Any) -> jax.stages.Compiled:
-        """The compiled program for these statics and arguments: kept or compiled."""
+        """The compiled program for these statics and arguments: kept, loaded from the
+        store (:func:`use_store`) or compiled (and stored)."""
         key = self._key(args, static)
         compiled = self._compiled.get(key)
         if compiled is None:
-            pending = self._pending.pop(key, None)  # compiling in the background (prepare)
-            compiled = (pending.result() if pending is not None
-                        else self.lower(*args, **static).compile())
+            pending = self._pending.pop(key, None)  # under way in the background (prepare)
+            path = self._stored(key)
+            if pending is not None:
+                compiled = pending.result()  # None: a stored file that did not load
+            elif path is not None:
+                compiled = _load(path, args)
+            if compiled is None:
+                compiled = self._compile(self.lower(*args, **static), path)
             self._compiled[key] = compiled
         return compiled
 
     def kept(self, *args: Any, **static: Any) -> jax.stages.Compiled | None:
-        """The program if this process holds it, else None (nothing is traced or
-        compiled)."""
-        return self._compiled.get(self._key(args, static))
+        """The program if this process holds it or the store has it, else None (nothing is
+        traced or compiled)."""
+        key = self._key(args, static)
+        compiled = self._compiled.get(key)
+        if compiled is None and key not in self._pending:
+            path = self._stored(key)
+            compiled = _load(path, args) if path is not None and path.exists() else None
+            if compiled is not None:
+                self._compiled[key] = compiled
+        return compiled
 
     def prepare(self, *args: Any, **static: Any) -> None:
         """Start compiling the program for these statics and arguments (arrays, or
         ``jax.ShapeDtypeStruct`` with the shardings the arrays will have), so that a later
-        call finds it: lowered here, compiled in a background thread while this one goes
-        on (XLA compiles without holding Python's lock)."""
+        call finds it: loaded from the store, or lowered here and compiled, both in a
+        background thread while this one goes on (XLA compiles without holding Python's
+        lock)."""
         key = self._key(args, static)
         if key in self._pending or key in self._compiled:
             return
-        self._pending[key] = _COMPILERS.submit(self.lower(*args, **static).compile)
+        path = self._stored(key)
+        if path is not None and path.exists():  # None if it fails: compiled() compiles
+            self._pending[key] = _COMPILERS.submit(_load, path, args)
+        else:
+            self._pending[key] = _COMPILERS.submit(self._compile,
+                                                   self.lower(*args, **static), path)
+
+    def _compile(self, lowered: jax.stages.Lowered, path: Path | None) -> jax.stages.Compiled:
+        compiled = lowered.compile()
+        if path is not None:
+            _save(path, compiled)
+        return compiled
+
+    def _stored(self, key: tuple) -> Path | None:
+        """The store's file for this program and key (None: the store is off, or the key
+        is not stable across processes)."""
+        if _STORE is None:
+            return None
+        digest = _store_digest((self._identity, key))
+        return None if digest is None else _STORE / f"{self.name}-{digest}.pkl"
 
     def _key(self, args: tuple, static: dict[str, Any]) -> tuple:
         if set(static) != set(self.static_argnames):
@@ -363,3 +407,141 @@ def _trace_context() -> tuple:
     except ImportError:  # another jax: the statics and shapes alone
         return ()
     return trace_context()
+
+
+# ---------------------------------------------------------------------------- the store
+
+STORE_FOLDER = "jaxpath-programs"
+"""The subfolder of JAX's compilation cache that :func:`use_cache` keeps the store in."""
+
+_STORE: Path | None = None
+
+
+def use_store(path: str | Path | None) -> Path | None:
+    """Keep every :class:`Program`'s compiled executable in the folder ``path`` (None: off,
+    the default; :func:`use_cache` turns it on), so that a later process loads it without
+    tracing, lowering or compiling.
+
+    JAX's persistent cache is keyed on the lowered program, so a warm process still traces
+    and lowers each program before it finds the cached executable (the paper's grid: 1.0 s
+    of its 3 s). The store is keyed on what a program is made from instead: jaxpath's
+    source (every ``.py`` file of the package), the program's name, options, statics and
+    argument shapes, dtypes and shardings, JAX's settings (``jax.config``, less its cache
+    settings) and thread-local ones, the JAX and jaxlib versions, ``XLA_FLAGS``, the
+    devices and the CPU. A file that does not load is
+    compiled again and replaced. Files are written atomically (written whole, then
+    renamed) and hold pickled executables: like JAX's cache, only share the folder with
+    users you trust. Off under ``jax.distributed`` (one file per program per process
+    would be wanted). Returns the folder in use, or None.
+    """
+    global _STORE
+    if path is None:
+        _STORE = None
+        return None
+    try:
+        path = Path(path).expanduser()
+        path.mkdir(parents=True, exist_ok=True)
+    except (OSError, RuntimeError) as e:
+        warnings.warn(f"no program store ({e}); programs compile in every process",
+                      stacklevel=2)
+        path = None
+    _STORE = path
+    return path
+
+
+def _source_digest(fn: Callable) -> str:
+    """sha256 of jaxpath's source files and of ``fn``'s own file (when outside jaxpath)."""
+    import inspect
+
+    files = sorted(Path(__file__).resolve().parent.glob("*.py"))
+    try:
+        own = Path(inspect.getsourcefile(fn) or "").resolve()
+    except TypeError:
+        own = None
+    if own is not None and own.is_file() and own not in files:
+        files.append(own)
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode())
+        h.update(_file_digest(f))
+    return h.hexdigest()
+
+
+@functools.cache
+def _file_digest(path: Path) -> bytes:
+    return hashlib.sha256(path.read_bytes()).digest()
+
+
+@functools.cache
+def _machine() -> tuple:
+    """What a compiled executable depends on beyond its program: versions, flags, devices,
+    CPU."""
+    cpu = ""
+    with contextlib.suppress(OSError):
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
+            cpu = "".join(sorted({line for line in f
+                                  if line.startswith(("flags", "model name", "vendor_id"))}))
+    return (jax.__version__, jaxlib.__version__, os.environ.get("XLA_FLAGS", ""),
+            os.environ.get("JAX_PLATFORMS", ""), jax.process_count(),
+            tuple((d.id, d.platform, d.device_kind) for d in jax.devices()),
+            hashlib.sha256(cpu.encode()).hexdigest())
+
+
+def _store_digest(key: Any) -> str | None:
+    """A digest of ``key`` and this machine that is the same in every process, or None
+    where some part of it would print an address (it would differ every time)."""
+    if jax.process_count() > 1:
+        return None
+    # JAX's settings that change a compile but not a trace (jax_disable_most_optimizations,
+    # ...) are not in the trace context: take them all, less the caches' own.
+    settings = sorted((k, v) for k, v in jax.config.values.items() if "cache" not in k)
+    text = repr((_stable(key), _machine(), settings))
+    return None if " at 0x" in text else hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def _stable(x: Any) -> Any:
+    """``x`` with JAX's axis environment (a weak reference in the trace context) replaced
+    by what it holds."""
+    if isinstance(x, tuple):
+        return tuple(_stable(v) for v in x)
+    if type(x).__name__ == "AxisEnv" and hasattr(x, "__slots__"):
+        return ("AxisEnv", *(repr(getattr(x, s, None)) for s in x.__slots__
+                             if not s.startswith("__")))
+    return x
+
+
+def _save(path: Path, compiled: jax.stages.Compiled) -> None:
+    """Write ``compiled`` to ``path`` atomically; a program that cannot be serialised is
+    not stored."""
+    from jax.experimental import serialize_executable
+
+    try:
+        payload, in_tree, out_tree = serialize_executable.serialize(compiled)
+        devices = [d.id for d in compiled._executable.xla_executable.local_devices()]
+        blob = pickle.dumps((payload, in_tree, out_tree, devices))
+    except Exception:  # not serialisable here (a backend or an executable without it)
+        return
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(blob)
+        os.replace(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
+def _load(path: Path, args: tuple) -> jax.stages.Compiled | None:
+    """The stored executable at ``path`` if it loads and takes ``args``, else None."""
+    from jax.experimental import serialize_executable
+
+    try:
+        with open(path, "rb") as f:
+            payload, in_tree, out_tree, devices = pickle.load(f)
+        if in_tree != jax.tree.structure((args, {})):
+            return None
+        by_id = {d.id: d for d in jax.devices()}
+        return serialize_executable.deserialize_and_load(
+            payload, in_tree, out_tree, execution_devices=[by_id[i] for i in devices])
+    except Exception:  # missing, truncated, from another version: compile instead
+        return None

@@ -325,7 +325,8 @@ def test_bench_scaling_files_and_targets_table(tmp_path):
                                     per_process={"cold": 1e9}),
                  bench._target("c", "compile", 3.0, 2.0, "<=", "s", "t1",
                                ga_first_minus_warm_s=None)],
-        "grid": {"cold": proc, "cache_fill": proc, "cached": proc, "cache_bytes": 1e6},
+        "grid": {"cold": proc, "cache_fill": proc, "cached": proc, "jax_cache_only": proc,
+                 "cache_bytes": 1e6},
         "compile": {"lower_s": 1.0, "compile_s": 2.0, "init_s": 1.0},
         "linear": {"repeats": 3, **lin}}
     row.update(kernel=1e6, numpy=1e4)

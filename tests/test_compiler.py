@@ -1,14 +1,21 @@
 """jaxpath.compiler.Program: compiled once per statics and shapes, in the foreground or the
-background."""
+background, and kept across processes by the program store."""
 
 from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxpath.compiler import Program, reduce_together
+from jaxpath import compiler
+from jaxpath.compiler import O1_OPTIONS, Program, reduce_together
 
 
 def _affine(x, scale, shift):
@@ -50,6 +57,137 @@ def test_thread_local_settings_are_part_of_the_key():
     with jax.default_matmul_precision("highest"):
         p(x, scale=1.0, shift=0.0)
     assert p.traces == 2
+
+
+# The program store: a Program made again (as in a later process) loads what an earlier one
+# compiled, without tracing; a bad file is compiled again.
+
+def _affine_program(**kw) -> Program:
+    return Program(_affine, static_argnames=("scale", "shift"), **kw)
+
+
+def _affine_pair(xs, scale, shift):
+    return _affine(xs[0], scale, shift) + xs[1]
+
+
+def _want(x, scale, shift):
+    return np.sin(np.asarray(x, np.float64)) * scale + shift
+
+
+def test_the_store_hands_a_new_program_the_stored_executable_untraced(tmp_path):
+    compiler.use_store(tmp_path)
+    x = jnp.linspace(0.0, 1.0, 5)
+    first = _affine_program()
+    a = first(x, scale=2.0, shift=1.0)
+    stored = sorted(tmp_path.iterdir())
+    assert first.traces == 1 and len(stored) == 1 and stored[0].suffix == ".pkl"
+    again = _affine_program()
+    b = again(x + 1, scale=2.0, shift=1.0)
+    assert (again.traces, len(again)) == (0, 1)
+    np.testing.assert_allclose(a, _want(x, 2.0, 1.0), rtol=1e-6)
+    np.testing.assert_allclose(b, _want(x + 1, 2.0, 1.0), rtol=1e-6)
+    np.testing.assert_array_equal(again(x, scale=2.0, shift=1.0), a)  # the same executable
+    # Other statics, shapes or options are other programs: traced, compiled and stored.
+    again(x, scale=3.0, shift=1.0)
+    again(jnp.ones(3), scale=2.0, shift=1.0)
+    _affine_program(options=O1_OPTIONS)(x, scale=2.0, shift=1.0)
+    with jax.default_matmul_precision("highest"):  # a thread-local setting
+        _affine_program()(x, scale=2.0, shift=1.0)
+    before = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", True)  # a compile setting
+    try:
+        _affine_program()(x, scale=2.0, shift=1.0)
+    finally:
+        jax.config.update("jax_disable_most_optimizations", before)
+    assert again.traces == 2 and len(list(tmp_path.iterdir())) == 6
+    compiler.use_store(None)  # off: a new program compiles
+    off = _affine_program()
+    off(x, scale=2.0, shift=1.0)
+    assert off.traces == 1
+
+
+def test_prepare_and_kept_load_from_the_store(tmp_path):
+    compiler.use_store(tmp_path)
+    x = jnp.arange(4.0)
+    _affine_program()(x, scale=0.5, shift=-2.0)
+    p = _affine_program()
+    p.prepare(jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), scale=0.5,
+              shift=-2.0)
+    np.testing.assert_allclose(p(x, scale=0.5, shift=-2.0), _want(x, 0.5, -2.0), rtol=1e-6)
+    q = _affine_program()
+    assert q.kept(x, scale=0.5, shift=-2.0) is not None
+    assert q.kept(x, scale=0.5, shift=-3.0) is None  # not stored: nothing is compiled
+    assert (p.traces, q.traces, len(q)) == (0, 0, 1)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "another_tree"])
+def test_a_stored_file_that_does_not_load_is_compiled_again_and_replaced(tmp_path, damage):
+    compiler.use_store(tmp_path)
+    x = jnp.linspace(-1.0, 1.0, 6)
+    _affine_program()(x, scale=2.0, shift=0.5)
+    (path,) = tmp_path.iterdir()
+    blob = path.read_bytes()
+    if damage == "truncated":
+        path.write_bytes(blob[: len(blob) // 2])
+    elif damage == "garbage":
+        path.write_bytes(b"not a pickle")
+    else:  # a file whose argument tree is not this call's
+        other = tmp_path / "other"
+        compiler.use_store(other)
+        Program(_affine_pair, static_argnames=("scale", "shift"))((x, x), scale=2.0, shift=0.5)
+        path.write_bytes(next(other.iterdir()).read_bytes())
+        compiler.use_store(tmp_path)
+    p = _affine_program()
+    np.testing.assert_allclose(p(x, scale=2.0, shift=0.5), _want(x, 2.0, 0.5), rtol=1e-6)
+    assert p.traces == 1
+    q = _affine_program()  # the replaced file loads
+    q(x, scale=2.0, shift=0.5)
+    assert q.traces == 0
+
+
+_RUN = r"""
+import json, sys
+from jaxpath.compiler import use_cache, use_host_devices
+use_host_devices(2)
+use_cache(sys.argv[1])
+import numpy as np
+import jaxpath
+from jaxpath import planner
+t = jaxpath.terrain.hill(size=24, iterations=10, min_radius=3, max_radius=8,
+                         height_range=20.0, seed=3)
+h = np.asarray(t.heights)
+cs = jaxpath.CostSettings(d_min=2.0, d_max=12.0, samples=24, min_points=4, max_points=8)
+gs = jaxpath.GASettings(population=16, generations=30, n_init=5, offspring_pairs=2)
+r = jaxpath.run(t, (1, 1, h[1, 1] + 7), (22, 22, h[22, 22] + 7), cs, gs, seeds=[0, 1, 2])
+traces = {p.name.rsplit(".", 1)[-1]: p.traces for p in (
+    planner._init_sharded, planner._scan_sharded, planner._evaluate_each)}
+print(json.dumps({"traces": traces, "points": r.final.points.tolist(),
+                  "cost": r.final.cost.tolist(), "dense": r.dense.tolist(),
+                  "best_cost": r.history.best_cost.tolist()}))
+"""
+
+
+def test_a_later_process_loads_every_program_and_gets_the_same_run(tmp_path):
+    # Two host devices: the sharded programs, as `jaxpath plan` and `reproduce` run them.
+    env = {**os.environ, "JAX_PLATFORMS": "cpu",
+           "PYTHONPATH": os.pathsep.join([str(Path(compiler.__file__).parents[1]),
+                                          os.environ.get("PYTHONPATH", "")])}
+    env.pop("XLA_FLAGS", None)
+
+    def run() -> dict:
+        p = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / "cache")],
+                           capture_output=True, text=True, timeout=600, env=env)
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first, second = run(), run()
+    assert first["traces"] == {"_init_sharded_runs": 1, "_scan_sharded_runs": 1,
+                               "_evaluate_runs": 1}
+    assert second["traces"] == {"_init_sharded_runs": 0, "_scan_sharded_runs": 0,
+                                "_evaluate_runs": 0}
+    for k in ("points", "cost", "dense", "best_cost"):  # bit for bit
+        assert second[k] == first[k], k
+    assert len(list((tmp_path / "cache" / compiler.STORE_FOLDER).iterdir())) == 3
 
 
 # jaxpath.compiler.reduce_together: checked against plain NumPy.
