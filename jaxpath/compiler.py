@@ -425,10 +425,10 @@ def use_store(path: str | Path | None) -> Path | None:
     JAX's persistent cache is keyed on the lowered program, so a warm process still traces
     and lowers each program before it finds the cached executable (the paper's grid: 1.0 s
     of its 3 s). The store is keyed on what a program is made from instead: jaxpath's
-    source (every ``.py`` file of the package), the program's name, options, statics and
-    argument shapes, dtypes and shardings, JAX's settings (``jax.config``, less its cache
-    settings) and thread-local ones, the JAX and jaxlib versions, ``XLA_FLAGS``, the
-    devices and the CPU. A file that does not load is
+    source (every ``.py`` file of the package and its subpackages), the program's name,
+    options, statics and argument shapes, dtypes and shardings, JAX's settings
+    (``jax.config``, less its cache settings) and thread-local ones, the JAX and jaxlib
+    versions, ``XLA_FLAGS``, the devices and the CPU. A file that does not load is
     compiled again and replaced. Files are written atomically (written whole, then
     renamed) and hold pickled executables: like JAX's cache, only share the folder with
     users you trust. Off under ``jax.distributed`` (one file per program per process
@@ -450,21 +450,27 @@ def use_store(path: str | Path | None) -> Path | None:
 
 
 def _source_digest(fn: Callable) -> str:
-    """sha256 of jaxpath's source files and of ``fn``'s own file (when outside jaxpath)."""
+    """sha256 of :func:`_source_files` for ``fn``."""
+    h = hashlib.sha256()
+    for f in _source_files(fn):
+        h.update(f.name.encode())
+        h.update(_file_digest(f))
+    return h.hexdigest()
+
+
+def _source_files(fn: Callable) -> list[Path]:
+    """jaxpath's source files (the package and its subpackages) and ``fn``'s own file (when
+    outside jaxpath)."""
     import inspect
 
-    files = sorted(Path(__file__).resolve().parent.glob("*.py"))
+    files = sorted(Path(__file__).resolve().parent.rglob("*.py"))
     try:
         own = Path(inspect.getsourcefile(fn) or "").resolve()
     except TypeError:
         own = None
     if own is not None and own.is_file() and own not in files:
         files.append(own)
-    h = hashlib.sha256()
-    for f in files:
-        h.update(f.name.encode())
-        h.update(_file_digest(f))
-    return h.hexdigest()
+    return files
 
 
 @functools.cache

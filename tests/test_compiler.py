@@ -106,6 +106,13 @@ def test_the_store_hands_a_new_program_the_stored_executable_untraced(tmp_path):
     assert off.traces == 1
 
 
+def test_the_store_key_covers_every_source_file_of_the_package():
+    files = {str(f.relative_to(Path(compiler.__file__).parents[1]))
+             for f in compiler._source_files(_affine)}
+    assert {"jaxpath/compiler.py", "jaxpath/ga.py", "jaxpath/terrain/grid.py",
+            "tests/test_compiler.py"} <= files
+
+
 def test_prepare_and_kept_load_from_the_store(tmp_path):
     compiler.use_store(tmp_path)
     x = jnp.arange(4.0)
