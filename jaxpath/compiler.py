@@ -35,6 +35,7 @@ import os
 import pickle
 import re
 import tempfile
+import threading
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -168,7 +169,8 @@ def use_cache(path: str | Path | None = None) -> Path | None:
     """
     current = jax.config.jax_compilation_cache_dir
     if current:
-        use_store(Path(current) / STORE_FOLDER)
+        if "://" not in current:  # a remote cache (gs://...) has no local store
+            use_store(Path(current) / STORE_FOLDER)
         return Path(current)
     if path is None:
         env = os.environ.get("JAXPATH_CACHE_DIR")
@@ -237,7 +239,10 @@ class Program:
     again (:attr:`traces` counts the traces), and :meth:`prepare` compiles a program in a
     background thread ahead of its first call, so that two programs compile side by side.
     Statics are passed by keyword, everything else positionally; ``options`` are the XLA
-    compile options (default :data:`COMPILER_OPTIONS`).
+    compile options (default :data:`COMPILER_OPTIONS`). ``store``: keep the executables in
+    the program store when it is on (:func:`use_store`); default True for jaxpath's own
+    module-level functions (the store's key covers jaxpath's source and the function's own
+    file, not other modules it calls).
 
     Example:
       >>> double = Program(lambda x, k: k * x, static_argnames=("k",))
@@ -247,7 +252,7 @@ class Program:
 
     def __init__(self, fn: Callable, *, options: dict[str, Any] | None = None,
                  static_argnames: tuple[str, ...] = (),
-                 donate_argnums: int | tuple[int, ...] = ()) -> None:
+                 donate_argnums: int | tuple[int, ...] = (), store: bool | None = None) -> None:
         self.name = f"{fn.__module__}.{fn.__qualname__}"
         self.static_argnames = tuple(static_argnames)
 
@@ -259,10 +264,18 @@ class Program:
         self.jitted = jit(counted, options=options, static_argnames=static_argnames,
                           donate_argnums=donate_argnums)
         self.traces = 0
-        # What else makes the program: its source and options (the store's key).
-        self._identity = (self.name, _source_digest(fn),
-                          repr(sorted((COMPILER_OPTIONS if options is None else options).items())),
-                          repr(donate_argnums))
+        # The store's key names a program by its source: only a module-level function
+        # without a closure is known by it (a lambda or a closure may differ by what it
+        # captures). By default only jaxpath's own functions, whose code the digest covers.
+        storable = ("<" not in fn.__qualname__ and not getattr(fn, "__closure__", None)
+                    and _source_file(fn) is not None)
+        if store and not storable:
+            raise ValueError(f"Program({self.name}, store=True): only a module-level function "
+                             "without a closure, defined in a source file, can be stored")
+        self._identity = None
+        if storable and (store or (store is None and fn.__module__.startswith("jaxpath."))):
+            self._identity = (self.name, _source_digest(fn), repr(sorted(
+                (COMPILER_OPTIONS if options is None else options).items())), repr(donate_argnums))
         self._compiled: dict[tuple, jax.stages.Compiled] = {}
         self._pending: dict[tuple, concurrent.futures.Future] = {}
 
@@ -301,8 +314,8 @@ class Program:
         return compiled
 
     def kept(self, *args: Any, **static: Any) -> jax.stages.Compiled | None:
-        """The program if this process holds it or the store has it, else None (nothing is
-        traced or compiled)."""
+        """The program if this process holds it or the store has it (then loaded), else None
+        (nothing is traced or compiled)."""
         key = self._key(args, static)
         compiled = self._compiled.get(key)
         if compiled is None and key not in self._pending:
@@ -329,15 +342,19 @@ class Program:
                                                    self.lower(*args, **static), path)
 
     def _compile(self, lowered: jax.stages.Lowered, path: Path | None) -> jax.stages.Compiled:
+        _HITS.count = 0
         compiled = lowered.compile()
-        if path is not None:
+        # An executable JAX's persistent cache loaded serialises incompletely on XLA:CPU
+        # (another process loads it, and its dispatch fails: "Function ... not found"), so
+        # only one compiled here is stored.
+        if path is not None and not _HITS.count:
             _save(path, compiled)
         return compiled
 
     def _stored(self, key: tuple) -> Path | None:
         """The store's file for this program and key (None: the store is off, or the key
         is not stable across processes)."""
-        if _STORE is None:
+        if _STORE is None or self._identity is None:
             return None
         digest = _store_digest((self._identity, key))
         return None if digest is None else _STORE / f"{self.name}-{digest}.pkl"
@@ -390,8 +407,14 @@ def _args_key(args: tuple) -> tuple:
                 spec = list(spec)
                 while spec and spec[-1] is None:
                     spec.pop()
-            where = (tuple(sorted(d.id for d in sharding.device_set)),
-                     None if spec is None else repr(spec))
+            mesh = getattr(sharding, "mesh", None)
+            devices = getattr(mesh, "devices", None)
+            if devices is not None:  # a mesh: its devices in order, its shape and axes
+                layout = (tuple(d.id for d in devices.flat), devices.shape, mesh.axis_names)
+            else:
+                layout = tuple(sorted(d.id for d in sharding.device_set))
+            where = (layout, None if spec is None else repr(spec),
+                     getattr(sharding, "memory_kind", None))
         shape = x.shape if isinstance(x, jax.ShapeDtypeStruct) else np.shape(x)
         return (tuple(shape), str(getattr(x, "dtype", type(x).__name__)),
                 bool(getattr(x, "weak_type", False)), where)
@@ -411,6 +434,17 @@ def _trace_context() -> tuple:
 
 # ---------------------------------------------------------------------------- the store
 
+_HITS = threading.local()
+"""Hits of JAX's persistent cache in this thread (``count``), from JAX's monitoring events."""
+
+
+def _count_hits(event: str, **_: Any) -> None:
+    if event == "/jax/compilation_cache/cache_hits":
+        _HITS.count = getattr(_HITS, "count", 0) + 1
+
+
+jax.monitoring.register_event_listener(_count_hits)
+
 STORE_FOLDER = "jaxpath-programs"
 """The subfolder of JAX's compilation cache that :func:`use_cache` keeps the store in."""
 
@@ -418,21 +452,32 @@ _STORE: Path | None = None
 
 
 def use_store(path: str | Path | None) -> Path | None:
-    """Keep every :class:`Program`'s compiled executable in the folder ``path`` (None: off,
-    the default; :func:`use_cache` turns it on), so that a later process loads it without
-    tracing, lowering or compiling.
+    """Keep the compiled executables of jaxpath's :class:`Program` s in the folder ``path``
+    (None: off, the default; :func:`use_cache` turns it on in the cache's
+    ``jaxpath-programs`` subfolder), so that a later process loads them without tracing,
+    lowering or compiling.
 
     JAX's persistent cache is keyed on the lowered program, so a warm process still traces
-    and lowers each program before it finds the cached executable (the paper's grid: 1.0 s
-    of its 3 s). The store is keyed on what a program is made from instead: jaxpath's
-    source (every ``.py`` file of the package and its subpackages), the program's name,
-    options, statics and argument shapes, dtypes and shardings, JAX's settings
-    (``jax.config``, less its cache settings) and thread-local ones, the JAX and jaxlib
-    versions, ``XLA_FLAGS``, the devices and the CPU. A file that does not load is
-    compiled again and replaced. Files are written atomically (written whole, then
-    renamed) and hold pickled executables: like JAX's cache, only share the folder with
-    users you trust. Off under ``jax.distributed`` (one file per program per process
-    would be wanted). Returns the folder in use, or None.
+    and lowers each program before it finds the cached executable (the paper's grid: about
+    1 s of its 3 s). The store is keyed on what a program is made from instead: jaxpath's
+    source (every ``.py`` file of the package and its subpackages) and the function's own
+    file, its name, options, statics and argument shapes, dtypes and shardings, JAX's
+    settings (``jax.config``, less its cache settings) and thread-local ones, the versions
+    of jax, jaxlib, numpy and optax, ``XLA_FLAGS``, the devices and the CPU (read from
+    ``/proc/cpuinfo``; without it the store stays off).
+
+    - Only programs compiled in this process are stored: one that JAX's cache loaded
+      serialises incompletely on XLA:CPU (a later process would load it and fail at
+      dispatch, "Function ... not found"), so a program already in JAX's cache stays there.
+    - A file that does not load is compiled again and replaced; one that cannot be written
+      warns once and is compiled again by later processes.
+    - Files are written whole, then renamed; at most :data:`STORE_FILES` programs are kept,
+      the most recently used.
+    - They hold pickled executables: like JAX's cache, share the folder only with users you
+      trust.
+    - Off under ``jax.distributed`` (several processes).
+
+    Returns the folder in use, or None.
     """
     global _STORE
     if path is None:
@@ -450,25 +495,33 @@ def use_store(path: str | Path | None) -> Path | None:
 
 
 def _source_digest(fn: Callable) -> str:
-    """sha256 of :func:`_source_files` for ``fn``."""
+    """sha256 of :func:`_source_files` for ``fn`` (their paths and contents)."""
     h = hashlib.sha256()
     for f in _source_files(fn):
-        h.update(f.name.encode())
+        h.update(f.as_posix().encode())
         h.update(_file_digest(f))
     return h.hexdigest()
+
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _source_file(fn: Callable) -> Path | None:
+    import inspect
+
+    try:
+        own = Path(inspect.getsourcefile(fn) or "").resolve()
+    except TypeError:
+        return None
+    return own if own.is_file() else None
 
 
 def _source_files(fn: Callable) -> list[Path]:
     """jaxpath's source files (the package and its subpackages) and ``fn``'s own file (when
     outside jaxpath)."""
-    import inspect
-
-    files = sorted(Path(__file__).resolve().parent.rglob("*.py"))
-    try:
-        own = Path(inspect.getsourcefile(fn) or "").resolve()
-    except TypeError:
-        own = None
-    if own is not None and own.is_file() and own not in files:
+    files = sorted(_PACKAGE.rglob("*.py"))
+    own = _source_file(fn)
+    if own is not None and own not in files:
         files.append(own)
     return files
 
@@ -478,19 +531,35 @@ def _file_digest(path: Path) -> bytes:
     return hashlib.sha256(path.read_bytes()).digest()
 
 
+_CPU_KEYS = ("flags", "features", "model name", "vendor_id", "cpu implementer",
+             "cpu architecture", "cpu variant", "cpu part", "isa", "uarch")
+
+
 @functools.cache
-def _machine() -> tuple:
-    """What a compiled executable depends on beyond its program: versions, flags, devices,
-    CPU."""
-    cpu = ""
-    with contextlib.suppress(OSError):
+def _machine() -> tuple | None:
+    """What a compiled executable depends on beyond its program: versions of the libraries
+    a trace runs, flags, devices, CPU (None where the CPU is not known: the store is off)."""
+    import platform
+    from importlib import metadata
+
+    try:
         with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
-            cpu = "".join(sorted({line for line in f
-                                  if line.startswith(("flags", "model name", "vendor_id"))}))
-    return (jax.__version__, jaxlib.__version__, os.environ.get("XLA_FLAGS", ""),
-            os.environ.get("JAX_PLATFORMS", ""), jax.process_count(),
-            tuple((d.id, d.platform, d.device_kind) for d in jax.devices()),
-            hashlib.sha256(cpu.encode()).hexdigest())
+            cpu = sorted({line.strip() for line in f
+                          if line.split(":")[0].strip().lower() in _CPU_KEYS})
+    except OSError:
+        cpu = []
+    if not cpu:  # no /proc/cpuinfo: executables built for another CPU could load
+        return None
+    versions = []
+    for dist in ("jax", "jaxlib", "numpy", "optax"):
+        try:
+            versions.append((dist, metadata.version(dist)))
+        except metadata.PackageNotFoundError:
+            versions.append((dist, None))
+    return (jax.__version__, jaxlib.__version__, tuple(versions),
+            os.environ.get("XLA_FLAGS", ""), os.environ.get("JAX_PLATFORMS", ""),
+            jax.process_count(), tuple((d.id, d.platform, d.device_kind) for d in jax.devices()),
+            platform.machine(), hashlib.sha256("\n".join(cpu).encode()).hexdigest())
 
 
 def _store_digest(key: Any) -> str | None:
@@ -501,7 +570,10 @@ def _store_digest(key: Any) -> str | None:
     # JAX's settings that change a compile but not a trace (jax_disable_most_optimizations,
     # ...) are not in the trace context: take them all, less the caches' own.
     settings = sorted((k, v) for k, v in jax.config.values.items() if "cache" not in k)
-    text = repr((_stable(key), _machine(), settings))
+    machine = _machine()
+    if machine is None:
+        return None
+    text = repr((_stable(key), machine, settings))
     return None if " at 0x" in text else hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
@@ -516,9 +588,17 @@ def _stable(x: Any) -> Any:
     return x
 
 
+STORE_FILES = 256
+"""The store keeps at most this many programs, the most recently used (others are removed
+when a program is stored)."""
+
+_SAVE_WARNED = False
+
+
 def _save(path: Path, compiled: jax.stages.Compiled) -> None:
-    """Write ``compiled`` to ``path`` atomically; a program that cannot be serialised is
-    not stored."""
+    """Write ``compiled`` to ``path`` atomically (0644); a program that cannot be serialised
+    or written is not stored (a failed write warns once)."""
+    global _SAVE_WARNED
     from jax.experimental import serialize_executable
 
     try:
@@ -527,14 +607,46 @@ def _save(path: Path, compiled: jax.stages.Compiled) -> None:
         blob = pickle.dumps((payload, in_tree, out_tree, devices))
     except Exception:  # not serialisable here (a backend or an executable without it)
         return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".pkl")
         with os.fdopen(fd, "wb") as f:
             f.write(blob)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
-    except OSError:
+        tmp = None
+        _prune(path.parent)
+    except OSError as e:
+        if not _SAVE_WARNED:
+            _SAVE_WARNED = True
+            warnings.warn(f"jaxpath could not store a compiled program in {path.parent} ({e});"
+                          " later processes will compile it again", stacklevel=2)
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+def _prune(folder: Path) -> None:
+    """Keep the :data:`STORE_FILES` most recently used programs (loads touch their files)
+    and no write left over by a killed process (an hour old)."""
+    import time
+
+    now = time.time()
+    for f in folder.glob(".tmp-*"):
         with contextlib.suppress(OSError):
-            os.unlink(tmp)
+            if now - f.stat().st_mtime > 3600:
+                f.unlink()
+    files = list(folder.glob("*.pkl"))
+    if len(files) <= STORE_FILES:
+        return
+    stamped = []
+    for f in files:
+        with contextlib.suppress(OSError):
+            stamped.append((f.stat().st_mtime, f))
+    for _, f in sorted(stamped)[: len(stamped) - STORE_FILES]:
+        with contextlib.suppress(OSError):
+            f.unlink()
 
 
 def _load(path: Path, args: tuple) -> jax.stages.Compiled | None:
@@ -547,7 +659,10 @@ def _load(path: Path, args: tuple) -> jax.stages.Compiled | None:
         if in_tree != jax.tree.structure((args, {})):
             return None
         by_id = {d.id: d for d in jax.devices()}
-        return serialize_executable.deserialize_and_load(
+        compiled = serialize_executable.deserialize_and_load(
             payload, in_tree, out_tree, execution_devices=[by_id[i] for i in devices])
     except Exception:  # missing, truncated, from another version: compile instead
         return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # recently used: kept by _prune
+    return compiled

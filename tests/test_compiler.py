@@ -63,7 +63,7 @@ def test_thread_local_settings_are_part_of_the_key():
 # compiled, without tracing; a bad file is compiled again.
 
 def _affine_program(**kw) -> Program:
-    return Program(_affine, static_argnames=("scale", "shift"), **kw)
+    return Program(_affine, static_argnames=("scale", "shift"), store=True, **kw)
 
 
 def _affine_pair(xs, scale, shift):
@@ -141,7 +141,8 @@ def test_a_stored_file_that_does_not_load_is_compiled_again_and_replaced(tmp_pat
     else:  # a file whose argument tree is not this call's
         other = tmp_path / "other"
         compiler.use_store(other)
-        Program(_affine_pair, static_argnames=("scale", "shift"))((x, x), scale=2.0, shift=0.5)
+        Program(_affine_pair, static_argnames=("scale", "shift"), store=True)(
+            (x, x), scale=2.0, shift=0.5)
         path.write_bytes(next(other.iterdir()).read_bytes())
         compiler.use_store(tmp_path)
     p = _affine_program()
@@ -152,11 +153,83 @@ def test_a_stored_file_that_does_not_load_is_compiled_again_and_replaced(tmp_pat
     assert q.traces == 0
 
 
+def test_only_module_level_functions_without_a_closure_are_stored(tmp_path):
+    compiler.use_store(tmp_path)
+    scale = 3.0
+    with pytest.raises(ValueError, match="only a module-level function"):
+        Program(lambda x: x * scale, store=True)
+    with pytest.raises(ValueError, match="only a module-level function"):
+        Program(_make_scaled(2.0), store=True)
+    # By default: a closure, a lambda and a function outside jaxpath run, but are not stored.
+    for fn in (_make_scaled(2.0), lambda x: x * scale, _twice):
+        np.testing.assert_allclose(Program(fn)(jnp.ones(2)), fn(np.ones(2)))
+    assert not list(tmp_path.iterdir())
+    # The closure's executable is not handed to another closure of the same code.
+    np.testing.assert_allclose(Program(_make_scaled(5.0))(jnp.ones(2)), [5.0, 5.0])
+
+
+def _make_scaled(c):
+    def scaled(x):
+        return x * c
+    return scaled
+
+
+def _twice(x):
+    return 2 * x
+
+
+def test_a_store_that_cannot_be_written_warns_once_and_the_call_still_runs(tmp_path,
+                                                                          monkeypatch):
+    store = tmp_path / "store"
+    compiler.use_store(store)
+    store.rmdir()  # gone: every write fails
+    monkeypatch.setattr(compiler, "_SAVE_WARNED", False)
+    x = jnp.arange(3.0)
+    with pytest.warns(UserWarning, match="could not store a compiled program"):
+        got = _affine_program()(x, scale=2.0, shift=0.0)
+    np.testing.assert_allclose(got, _want(x, 2.0, 0.0), rtol=1e-6)
+    p = _affine_program()  # prepared, then called: no second warning, the same result
+    p.prepare(jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), scale=2.0,
+              shift=0.0)
+    np.testing.assert_allclose(p(x, scale=2.0, shift=0.0), _want(x, 2.0, 0.0), rtol=1e-6)
+
+
+def test_a_bad_file_found_by_prepare_or_kept_is_compiled_again(tmp_path):
+    compiler.use_store(tmp_path)
+    x = jnp.linspace(0.0, 2.0, 4)
+    _affine_program()(x, scale=1.5, shift=0.0)
+    (path,) = tmp_path.iterdir()
+    path.write_bytes(b"garbage")
+    p = _affine_program()
+    assert p.kept(x, scale=1.5, shift=0.0) is None
+    p.prepare(jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), scale=1.5,
+              shift=0.0)
+    np.testing.assert_allclose(p(x, scale=1.5, shift=0.0), _want(x, 1.5, 0.0), rtol=1e-6)
+    assert p.traces == 1 and _affine_program().kept(x, scale=1.5, shift=0.0) is not None
+
+
+def test_use_cache_keeps_the_store_in_the_cache_folder(tmp_path, monkeypatch):
+    before = jax.config.jax_compilation_cache_dir
+    try:
+        jax.config.update("jax_compilation_cache_dir", str(tmp_path / "xla"))
+        assert compiler.use_cache() == tmp_path / "xla"  # the folder JAX was given
+        assert compiler._STORE == tmp_path / "xla" / compiler.STORE_FOLDER
+        compiler.use_store(None)
+        jax.config.update("jax_compilation_cache_dir", "gs://bucket/xla")  # remote: no store
+        assert compiler.use_cache() is not None and compiler._STORE is None
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
+
+
 _RUN = r"""
 import json, sys
-from jaxpath.compiler import use_cache, use_host_devices
+import jax
+from jaxpath.compiler import use_cache, use_host_devices, use_store
 use_host_devices(2)
 use_cache(sys.argv[1])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+if "--no-store" in sys.argv:
+    use_store(None)
 import numpy as np
 import jaxpath
 from jaxpath import planner
@@ -175,26 +248,33 @@ print(json.dumps({"traces": traces, "points": r.final.points.tolist(),
 
 
 def test_a_later_process_loads_every_program_and_gets_the_same_run(tmp_path):
+    # The run that compiles is the reference: it runs what a process without the store
+    # runs, and JAX's cache alone (below) gives the same results.
     # Two host devices: the sharded programs, as `jaxpath plan` and `reproduce` run them.
     env = {**os.environ, "JAX_PLATFORMS": "cpu",
            "PYTHONPATH": os.pathsep.join([str(Path(compiler.__file__).parents[1]),
                                           os.environ.get("PYTHONPATH", "")])}
     env.pop("XLA_FLAGS", None)
 
-    def run() -> dict:
-        p = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / "cache")],
+    def run(cache: str, *flags: str) -> dict:
+        p = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / cache), *flags],
                            capture_output=True, text=True, timeout=600, env=env)
         assert p.returncode == 0, p.stderr
         return json.loads(p.stdout.strip().splitlines()[-1])
 
-    first, second = run(), run()
-    assert first["traces"] == {"_init_sharded_runs": 1, "_scan_sharded_runs": 1,
-                               "_evaluate_runs": 1}
-    assert second["traces"] == {"_init_sharded_runs": 0, "_scan_sharded_runs": 0,
-                                "_evaluate_runs": 0}
-    for k in ("points", "cost", "dense", "best_cost"):  # bit for bit
-        assert second[k] == first[k], k
+    compiled = {"_init_sharded_runs": 1, "_scan_sharded_runs": 1, "_evaluate_runs": 1}
+    loaded = dict.fromkeys(compiled, 0)
+    first, second = run("cache"), run("cache")
+    assert (first["traces"], second["traces"]) == (compiled, loaded)
     assert len(list((tmp_path / "cache" / compiler.STORE_FOLDER).iterdir())) == 3
+    # JAX's cache alone first: its executables are not stored (on XLA:CPU they serialise
+    # incompletely, and a later process failed to run them), so every process traces.
+    jax_only, after = run("jax_cache", "--no-store"), run("jax_cache")
+    assert (jax_only["traces"], after["traces"], run("jax_cache")["traces"]) == (compiled,) * 3
+    assert not list((tmp_path / "jax_cache" / compiler.STORE_FOLDER).iterdir())
+    for other in (second, jax_only, after):
+        for k in ("points", "cost", "dense", "best_cost"):  # bit for bit
+            assert other[k] == first[k], k
 
 
 # jaxpath.compiler.reduce_together: checked against plain NumPy.
