@@ -353,21 +353,55 @@ def arccos(x: jax.Array) -> jax.Array:
     return jnp.where(x < 0, jnp.pi - r, r)
 
 
-def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
+TABLE_ELEMENTS = 2**22
+"""Largest neighbour table (terrain cells x (2r + 1)^2 heights) that the large-batch cost
+builds (:func:`_ground`); above it, each neighbour is gathered on its own."""
+
+
+def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int,
+            table: bool):
     """Bilinear ground height under ``(x, y)`` and the f21 penalty of points at ``z``.
 
     Returns ``(h, clearance)`` where ``clearance(z)`` is
     ``max_k max(0, (d_min - |c - t_k|) / d_min)`` over the grid points ``t_k`` within ``r``
     cells (Chebyshev, clipped to the grid) of the grid point nearest ``(x, y)``, computed as
     one square root of the smallest squared distance.
+
+    ``table``: read a sample's ``(2r + 1)^2`` neighbour heights as one row of a table of
+    every grid point's neighbours, built here when it has at most :data:`TABLE_ELEMENTS`
+    entries, instead of one gather each. On large batches that is faster (N = 4096,
+    S = 100, 128 x 128: the cost's kernel about 10%); for a handful of paths (the GA's
+    children) the table costs more than it saves. The two ways round the squared distances
+    differently in the last bit.
     """
     h = terrain.heights
     ny, nx = h.shape
-    flat = h.reshape(-1)
     fx, fy = grid_coords(terrain, x, y)
     ground = bilinear(terrain, fx, fy)
     cx = jnp.round(fx).astype(jnp.int32)
     cy = jnp.round(fy).astype(jnp.int32)
+    offsets = [(a, b) for a in range(-r, r + 1) for b in range(-r, r + 1)]
+
+    def penalty(best: jax.Array) -> jax.Array:
+        return jnp.maximum(0.0, (d_min - jnp.sqrt(best)) / d_min)
+
+    if table and ny * nx * len(offsets) <= TABLE_ELEMENTS:
+        edged = jnp.pad(h, r, mode="edge")  # a neighbour off the grid: its nearest edge
+        near = jnp.stack([edged[r + a:r + a + ny, r + b:r + b + nx] for a, b in offsets],
+                         axis=-1).reshape(ny * nx, len(offsets))
+        a_off, b_off = (np.asarray(v, np.int32) for v in zip(*offsets, strict=True))
+
+        def clearance(z: jax.Array) -> jax.Array:
+            heights = jnp.take(near, cy * nx + cx, axis=0, mode="clip")  # (..., K)
+            jy = jnp.clip(cy[..., None] + a_off, 0, ny - 1)
+            jx = jnp.clip(cx[..., None] + b_off, 0, nx - 1)
+            dy2 = (y[..., None] - (terrain.origin[1] + jy * terrain.spacing[1])) ** 2
+            dx2 = (x[..., None] - (terrain.origin[0] + jx * terrain.spacing[0])) ** 2
+            return penalty(jnp.min(dx2 + dy2 + (z[..., None] - heights) ** 2, axis=-1))
+
+        return ground, clearance
+
+    flat = h.reshape(-1)
 
     def clearance(z: jax.Array) -> jax.Array:
         best = None
@@ -379,18 +413,20 @@ def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int):
                 dx2 = (x - (terrain.origin[0] + jx * terrain.spacing[0])) ** 2
                 d2 = dx2 + dy2 + (z - jnp.take(flat, jy * nx + jx, mode="clip")) ** 2
                 best = d2 if best is None else jnp.minimum(best, d2)
-        return jnp.maximum(0.0, (d_min - jnp.sqrt(best)) / d_min)
+        return penalty(best)
 
     return ground, clearance
 
 
-def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings):
-    """Per-sample penalties and the raw per-path terms (traceable)."""
+def _raw(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSettings,
+         table: bool):
+    """Per-sample penalties and the raw per-path terms (traceable; ``table``: see
+    :func:`_ground`)."""
     c = jax.lax.optimization_barrier(
         spline.curve_xyz(points, counts, s.min_points, s.max_points, s.samples))
     x, y, z = c[0], c[1], c[2]
     d_min, d_max = s.d_min + s.margin, s.d_max - s.margin
-    ground, clearance = _ground(terrain, x, y, d_min, s.neighbourhood)
+    ground, clearance = _ground(terrain, x, y, d_min, s.neighbourhood, table)
     d = z - ground
     p1 = (d <= 0).astype(jnp.float32)
     p21 = clearance(z)
@@ -437,14 +473,16 @@ def evaluate_population(
     """:func:`evaluate` without validation or ``jit``, for use inside traced code.
 
     ``few_kernels``: sum the per-sample terms in one variadic reduce
-    (:func:`jaxpath.compiler.reduce_together`), as the GA does for its handful of children
-    a generation; the default sums each term separately, faster on large batches. Either
-    way a path's terms do not depend on the batch it is scored in.
+    (:func:`jaxpath.compiler.reduce_together`) and gather the clearance's neighbours one
+    by one, as the GA does for its handful of children a generation; the default sums each
+    term separately and reads the neighbours from a table (:func:`_ground`), faster on
+    large batches. The two modes round differently in the last bits; in either, a path's
+    terms do not depend on the batch it is scored in.
     """
     s = settings
     chex.assert_shape(points, (None, s.max_points, 3))
     chex.assert_shape(counts, (points.shape[0],))
-    c, p1, p21, p22, p3, step = _raw(terrain, points, counts, s)
+    c, p1, p21, p22, p3, step = _raw(terrain, points, counts, s, table=not few_kernels)
     # Materialise the per-sample penalties once: left to itself XLA fuses them into each of
     # their consumers (sums, sample cost) and recomputes the gathers for each.
     p1, p21, p22, p3 = jax.lax.optimization_barrier((p1, p21, p22, p3))

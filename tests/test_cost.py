@@ -310,6 +310,36 @@ def test_few_kernel_sums_match_the_oracle_and_do_not_depend_on_the_batch():
             np.testing.assert_array_equal(alone[k][0], batch[k][0], err_msg=k)
 
 
+@pytest.mark.parametrize("r", [0, 1, 2])
+def test_clearance_along_the_grid_edges_matches_the_oracle_in_both_modes(r):
+    # Paths along each edge and through the corners, low enough for the clearance term: the
+    # large-batch table of neighbours (default mode) and the one-by-one gathers (the GA's
+    # few_kernels) clip the neighbours to the grid as the oracle does.
+    s = CostSettings(**KW, neighbourhood=r, min_points=N_MIN, max_points=N_MAX)
+    edges = [((X0, Y0), (X1, Y0)), ((X1, Y0), (X1, Y1)), ((X1, Y1), (X0, Y1)),
+             ((X0, Y1), (X0, Y0)), ((X0 - 1, Y0 - 1), (X1 + 1, Y1 + 1))]
+    pts = np.zeros((len(edges), N_MAX, 3))
+    counts = np.full(len(edges), N_MIN)
+    for i, (a, b) in enumerate(edges):
+        u = np.linspace(0.0, 1.0, N_MIN)[:, None]
+        pts[i, :N_MIN, :2] = np.asarray(a) + u * (np.asarray(b) - np.asarray(a))
+        pts[i, :N_MIN, 2] = 2.5 + 0.5 * np.arange(N_MIN)
+    _, per = oracle(pts, counts, s)
+    want = np.array([p["f21"] for p in per])
+    assert (want > 0).all()
+    for got in (evaluate(TERRAIN, pts, counts, s), _FEW(TERRAIN, pts, counts, s=s)):
+        np.testing.assert_allclose(np.asarray(got.f21), want, rtol=1e-4, atol=1e-4)
+    # Under the ground of a raised terrain, no grid point is within d_min: a neighbour
+    # beyond the edge taken as anything but the edge (say 0) would be.
+    raised = Terrain.from_array(HEIGHTS + 20.0, SPACING, ORIGIN)
+    low = pts.copy()
+    low[..., 2] = 1.0
+    _, per = oracle(low, counts, s, heights=HEIGHTS + 20.0)
+    assert all(p["f21"] == 0 for p in per)
+    for got in (evaluate(raised, low, counts, s), _FEW(raised, low, counts, s=s)):
+        np.testing.assert_array_equal(np.asarray(got.f21), 0.0)
+
+
 def test_new_values_of_the_same_shapes_do_not_recompile():
     pts, counts = population(70)
     evaluate(TERRAIN, pts, counts, BASE).cost.block_until_ready()
