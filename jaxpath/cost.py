@@ -458,7 +458,8 @@ def _bounds(terrain: Terrain, points: jax.Array, counts: jax.Array, s: CostSetti
 def normalise(terms: jax.Array, bounds, settings: CostSettings) -> jax.Array:
     """Normalise raw ``(N, 4)`` terms f1, f2, f3, f4 as ``settings.normalisation`` says."""
     if settings.normalisation == "population":
-        lo, top = reduce_together((terms, terms), ("min", "max"), axis=0)
+        # Along rows: XLA:CPU emits a column reduction as several times the code (compile).
+        lo, top = reduce_together((terms.T, terms.T), ("min", "max"), axis=1)
         span = top - lo
         return jnp.where(span > 0, (terms - lo) / jnp.where(span > 0, span, 1.0), 0.0)
     b1, b2, b3, l0, l_max = bounds
