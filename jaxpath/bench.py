@@ -41,7 +41,7 @@
   c. compile time of one GA configuration: ``jaxpath.planner._scan_batch.lower(...)`` and
      ``.compile()`` for terrain 1's paper setting (40 runs, 1000 generations) in this
      process, <= 2 s;
-  d. linear scaling of warm GA runs (1000 generations, λ = 1, the best of 3 warm calls of
+  d. linear scaling of warm GA runs (1000 generations, λ = 1, the best of 5 warm calls of
      :func:`jaxpath.run` repeating the first call's seeds, interleaved between the
      configurations): 16 vs 8 seeds at population 200, and population 200 vs 100 at 8
      seeds, each <= 2.1x the time.
@@ -543,7 +543,7 @@ def _warm_runs(setup, cs, configs: Sequence[tuple[Any, int]], repeats: int,
 
 
 def bench_linear(*, generations: int = 1000, seeds: int = 8, population: int = 200,
-                 repeats: int = 3, log: Callable[[str], None] = lambda s: None
+                 repeats: int = 5, log: Callable[[str], None] = lambda s: None
                  ) -> dict[str, Any]:
     """Target d: warm GA wall time for (seeds, population), (2 seeds, population) and
     (seeds, population / 2) on the bench's terrain (λ = 1); the ratios of twice the seeds
@@ -597,8 +597,9 @@ def bench_targets(cost_rows: Sequence[dict] | None = None, *, quick: bool = Fals
     gen, seeds = (20, 2) if quick else (1000, 10)
     grid = bench_grid(generations=gen, seeds=seeds, log=log)
     comp = bench_compile(generations=gen, seeds=seeds, log=log)
+    # Best of 5: a ratio of two minima, each of calls that other work slows by 5-20%.
     lin = bench_linear(generations=20 if quick else 1000, seeds=2 if quick else 8,
-                       repeats=2 if quick else 3, log=log)
+                       repeats=2 if quick else 5, log=log)
 
     tag = "quick sizes, NOT the target's setting: " if quick else ""
     cost_set = f"{tag}N={row['n']}, S=100, r=1, 128x128"
