@@ -353,9 +353,12 @@ def arccos(x: jax.Array) -> jax.Array:
     return jnp.where(x < 0, jnp.pi - r, r)
 
 
-TABLE_ELEMENTS = 2**22
+TABLE_ELEMENTS = 2**18
 """Largest neighbour table (terrain cells x (2r + 1)^2 heights) that the large-batch cost
-builds (:func:`_ground`); above it, each neighbour is gathered on its own."""
+builds (:func:`_ground`), every call; above it, each neighbour is gathered on its own. The
+table pays when a call has more samples than it has entries: the paper's 128 x 128 terrains
+at r = 1 (147k entries) at N = 4096, S = 100 (410k samples) run 10-15% faster, and one path
+takes 0.2 ms longer; 512 x 512 (2.4M) would halve N = 4096's throughput."""
 
 
 def _ground(terrain: Terrain, x: jax.Array, y: jax.Array, d_min: float, r: int,
