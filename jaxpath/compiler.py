@@ -22,6 +22,10 @@ for a run of 0.03 -> 0.055 s. The dense re-check keeps the emitters at -O1
 samples: 0.15 -> 0.09 s), which pays from the second run of a process or a warm
 compilation cache.
 The large-batch cost (``jaxpath.evaluate``) stays at -O2, which runs it 25% faster.
+
+:class:`Program` keeps the planner's compiled programs in memory and, where the program
+store is on (:func:`use_store`, turned on by :func:`use_cache`), on disk, so that a later
+process loads them without tracing or lowering.
 """
 
 from __future__ import annotations
