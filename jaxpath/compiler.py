@@ -613,7 +613,7 @@ def _save(path: Path, compiled: jax.stages.Compiled) -> None:
         return
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".pkl")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".part")
         with os.fdopen(fd, "wb") as f:
             f.write(blob)
         os.chmod(tmp, 0o644)

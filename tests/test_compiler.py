@@ -194,6 +194,26 @@ def test_a_store_that_cannot_be_written_warns_once_and_the_call_still_runs(tmp_p
     np.testing.assert_allclose(p(x, scale=2.0, shift=0.0), _want(x, 2.0, 0.0), rtol=1e-6)
 
 
+def test_the_store_keeps_the_most_recently_used_programs(tmp_path, monkeypatch):
+    compiler.use_store(tmp_path)
+    monkeypatch.setattr(compiler, "STORE_FILES", 2)
+    leftover = tmp_path / ".tmp-killed.part"  # a write a killed process left
+    leftover.write_bytes(b"partial")
+    os.utime(leftover, (0, 0))
+    x = jnp.arange(2.0)
+    for shift in (1.0, 2.0):
+        _affine_program()(x, scale=1.0, shift=shift)
+    first = {p.name for p in tmp_path.iterdir()}
+    assert len(first) == 2 and not leftover.exists()
+    for p in tmp_path.iterdir():  # both older than any later write...
+        os.utime(p, (1, 1))
+    _affine_program().kept(x, scale=1.0, shift=1.0)  # ... but a load marks shift=1 used
+    _affine_program()(x, scale=1.0, shift=3.0)
+    assert len(list(tmp_path.iterdir())) == 2
+    assert _affine_program().kept(x, scale=1.0, shift=1.0) is not None
+    assert _affine_program().kept(x, scale=1.0, shift=2.0) is None
+
+
 def test_a_bad_file_found_by_prepare_or_kept_is_compiled_again(tmp_path):
     compiler.use_store(tmp_path)
     x = jnp.linspace(0.0, 2.0, 4)
