@@ -532,6 +532,9 @@ def evaluate(terrain: Terrain, points, counts, settings: CostSettings) -> Evalua
     Returns:
       :class:`Evaluation` with ``(N,)`` raw terms, ``cost`` and ``feasible``.
 
+    NumPy inputs are copied to the device unless 64-byte aligned (as arrays that come from
+    JAX are), which on the CPU costs about 8% at N = 4096; JAX arrays are used in place.
+
     Example:
       >>> t = Terrain.from_array(np.zeros((16, 16)))
       >>> s = CostSettings(min_points=4, max_points=4)
