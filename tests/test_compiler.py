@@ -86,7 +86,7 @@ def test_the_store_hands_a_new_program_the_stored_executable_untraced(tmp_path):
     assert (again.traces, len(again)) == (0, 1)
     np.testing.assert_allclose(a, _want(x, 2.0, 1.0), rtol=1e-6)
     np.testing.assert_allclose(b, _want(x + 1, 2.0, 1.0), rtol=1e-6)
-    np.testing.assert_array_equal(again(x, scale=2.0, shift=1.0), a)  # loaded = compiled, bit for bit
+    np.testing.assert_array_equal(again(x, scale=2.0, shift=1.0), a)  # as compiled, bit for bit
     # Other statics, shapes or options are other programs: traced, compiled and stored.
     again(x, scale=3.0, shift=1.0)
     again(jnp.ones(3), scale=2.0, shift=1.0)
