@@ -17,6 +17,7 @@ Usage, one command per process (``i`` = 0 .. N-1)::
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,9 +25,10 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jaxpath import planner
-from jaxpath.cost import CostSettings
+from jaxpath import io, planner
+from jaxpath.costs import CostSettings
 from jaxpath.ga import GASettings
+from jaxpath.result import Result
 from jaxpath.terrain import Terrain
 
 __all__ = ["initialize", "run_distributed", "share"]
@@ -69,7 +71,7 @@ def run_distributed(
     chunk: int | None = None,
     progress: bool = False,
     devices: int | Sequence[jax.Device] | None = None,
-) -> planner.Result | None:
+) -> Result | None:
     """:func:`jaxpath.run` with the seeds shared out over the ``jax.distributed`` processes.
 
     Call it in every process with the same arguments (after :func:`initialize`; in a single
@@ -83,39 +85,29 @@ def run_distributed(
     """
     from jax.experimental import multihost_utils
 
-    from jaxpath import io
-
     t0 = time.perf_counter()
-    cs, gs = cost_settings, ga_settings
-    gs.check(cs)
-    seeds = planner._as_seeds(seeds)
+    # Every process checks everything it is given, so a bad input fails everywhere instead
+    # of leaving the others waiting in the gather.
+    inputs = planner.check_inputs(terrain, source, destination, cost_settings, ga_settings,
+                                  seeds, strategies)
+    seeds, strat = inputs.seeds, inputs.strategies
     batched = terrain.heights.ndim == 3
-    if batched and terrain.heights.shape[0] != seeds.size:
-        raise ValueError(
-            f"a batch of {terrain.heights.shape[0]} terrains needs as many seeds, got {seeds.size}"
-        )
-    strat = planner._as_strategies(strategies, gs.strategy, seeds.size)
-    # Every process checks everything it is given, so a bad endpoint fails everywhere
-    # instead of leaving the others waiting in the gather.
-    planner._check_endpoint("source", source, terrain)
-    planner._check_endpoint("destination", destination, terrain)
-
     n_proc, pid = jax.process_count(), jax.process_index()
     part = share(seeds.size, n_proc, pid)
     size = part.stop - part.start
-    padded = planner._pad_runs((seeds, strat, terrain) if batched else (seeds, strat),
-                               size * n_proc)
+    padded = planner.pad_runs((seeds, strat, terrain) if batched else (seeds, strat),
+                              size * n_proc)
     mine = jax.tree.map(lambda x: x[part], padded)
-    local_terrain = mine[2] if batched else terrain
-    _, _, state, history = planner._evolve(
-        local_terrain, source, destination, cs, gs, mine[0], strategies=mine[1],
-        chunk=chunk, progress=progress and pid == 0, devices=devices)
+    local = dataclasses.replace(inputs, seeds=mine[0], strategies=mine[1],
+                                terrain=mine[2] if batched else terrain)
+    evo = planner.evolve(local, chunk=chunk, progress=progress and pid == 0, devices=devices)
+    state, history = evo.state, evo.history
     if n_proc > 1:
         state, history = multihost_utils.process_allgather((state, history), tiled=True)
     state, history = jax.tree.map(lambda x: np.asarray(x)[: seeds.size], (state, history))
     result = None
     if pid == 0:
-        result = planner._result(terrain, state, history, seeds, strat, cs, gs, t0)
+        result = planner.result_of(planner.Evolution(inputs, state, history), t0)
         if out is not None:
             io.save_result(result, out)
     if n_proc > 1:  # the file exists when any process returns

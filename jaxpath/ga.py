@@ -1,33 +1,33 @@
 """The paper's steady-state GA as pure functions: ``init`` then ``step``, all in ``lax.scan``.
 
-A generation (SPEC "Genetic algorithm"): ``offspring_pairs = λ`` pairs of parents by
-tournament; one-point crossover with rate ``crossover_rate`` (else copies); each child mutated
-with rate ``mutation_rate`` by the strategy's knowledge-based operator; the better child of
-each pair replaces one of the λ worst individuals (λ = 1 is the paper). The strategy is a
-traced index, so strategies, seeds and same-shaped terrains share one compiled program.
+A generation (see docs/model.md): ``offspring_pairs = λ`` pairs of parents by tournament;
+one-point crossover with rate ``crossover_rate`` (else copies); each child mutated with rate
+``mutation_rate`` by the strategy's knowledge-based operator; the better child of each pair
+replaces one of the λ worst individuals (λ = 1 is the paper).
+
+As in evosax, the static configuration (:class:`GAConfig`: shapes and structure, hashable)
+stays apart from the traced :class:`GAParams` (rates, step sizes) and the traced
+:class:`Problem` (terrain, mission, cost terms), so runs that differ only in numbers share
+one compiled program. The strategy, ``n_init`` and ``threshold`` travel in the state.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
 
 from jaxpath import operators as ops
 from jaxpath import spline
-from jaxpath.compiler import reduce_together
-from jaxpath.cost import CostSettings, box, evaluate_population, normalise
-from jaxpath.cost import _bounds as cost_bounds
+from jaxpath.costs import CostConfig, CostSettings, evaluate_population, normalise, weights
+from jaxpath.mission import Mission, box
 from jaxpath.terrain import Terrain
 
-__all__ = ["DRAW_BLOCK", "INIT_STREAM", "RECORD_COLUMNS", "RECORD_WIDTH", "RESCORE_BLOCK",
-           "STRATEGIES", "GASettings", "GAState", "Records", "counter_uniforms", "draws", "init",
-           "pack_records", "program_settings", "run_scan", "run_scan_packed", "step",
-           "uniforms", "unpack_records"]
+__all__ = ["DRAW_BLOCK", "STRATEGIES", "Config", "GAConfig", "GAParams", "GASettings",
+           "GAState", "Problem", "Records", "draws", "init", "run_scan", "step", "uniforms"]
 
 STRATEGIES = ("update", "random_insert_delete", "threshold_insert_delete",
               "random_insert_delete_update")
@@ -39,16 +39,65 @@ DRAW_BLOCK = 1 << 20
 """Most uniforms :func:`run_scan` draws at once (4 MiB of float32 per run)."""
 RESCORE_BLOCK = 8
 """Mutated children re-scored per block (see :func:`step`)."""
+INIT_STREAM = 2**31 - 1
+"""The stream of the initial population (generation g draws stream g)."""
+CAPACITY_STEP = 0.25
+"""Mutation rates are rounded up to a multiple of this for the static mutation capacity, so
+rates that round alike share a program (all the paper's rates: one)."""
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GAParams:
+    """Traced GA numbers (scalars, and ``mutation_rates`` ``(4,)`` per strategy index)."""
+
+    crossover_rate: jax.Array
+    mutation_rates: jax.Array
+    update_step: jax.Array
+    update_noise: jax.Array
+    smooth_rate: jax.Array
+    anneal_final: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class GAConfig:
+    """Static GA structure (hashable): shapes, the schedule's kind, the ranking rule."""
+
+    population: int
+    tournament: int
+    offspring_pairs: int
+    generations: int
+    anneal: str
+    ranking: str
+    capacity: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Everything static about a run: the cost's and the GA's configuration."""
+
+    cost: CostConfig
+    ga: GAConfig
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """What a run plans over, all traced: the terrain, the mission and the cost terms."""
+
+    terrain: Terrain
+    mission: Mission
+    terms: tuple[Any, ...]
 
 
 @dataclasses.dataclass(frozen=True)
 class GASettings:
-    """Frozen, hashable GA settings (static under ``jit``); defaults are the paper's.
+    """Frozen, hashable GA settings; defaults are the paper's.
 
     Attributes:
-      population: individuals (200).
+      population: individuals (200; static).
       generations: steady-state generations (1000).
-      tournament: tournament size k (5).
+      tournament: tournament size k (5; static).
       crossover_rate: one-point crossover probability p_c (0.8).
       mutation_rate: mutation probability p_m per child; ``None`` means the paper's best
         per strategy: 0.10 for ``update``, 0.15 for the insert/delete strategies.
@@ -56,22 +105,20 @@ class GASettings:
       n_init: control points of the initial paths, source and destination included (5).
       threshold: ``threshold_insert_delete`` inserts while ``count <= threshold`` and
         deletes above; ``None`` means ``n_init``.
-      offspring_pairs: λ, pairs per generation (1, the paper; > 1 is a vectorised
+      offspring_pairs: λ, pairs per generation (1, the paper; static; > 1 is a vectorised
         generation: the λ better children replace the λ worst).
       update_step: ``k`` of eqs. 15-16 (0.1; dimensionless, times the neighbours' difference).
       update_noise: ``ε`` of eqs. 15-16 as a fraction of the terrain's larger side (0.05);
         the offset is uniform in ``[-ε, ε]`` per axis.
-      anneal: schedule shrinking ``k`` and ``ε`` over the run, built with optax: ``"none"``
-        (default), ``"linear"``, ``"cosine"`` or ``"exponential"``.
+      anneal: schedule shrinking ``k`` and ``ε`` over the run: ``"none"`` (default),
+        ``"linear"``, ``"cosine"`` or ``"exponential"`` (static).
       anneal_final: the schedule's final factor (0.1).
       smooth_rate: the fraction of mutations that are ``OP_SMOOTH`` instead of the
         strategy's operator (0, the paper; see :func:`jaxpath.operators.mutate`).
-      ranking: what selection, replacement and "best" compare: ``"weighted"`` (default, the
-        paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's rule: a feasible
-        path beats every infeasible one; infeasible paths compare by their normalised
-        constraint violation, feasible ones by cost). With bounds normalisation a unit of
-        band violation weighs about as much as a few units of length, so ``"weighted"``
-        happily trades feasibility for length; ``"feasible_first"`` never does.
+      ranking: what selection, replacement and "best" compare (static): ``"weighted"``
+        (default, the paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's
+        rule: a feasible path beats every infeasible one; infeasible paths compare by their
+        weighted, bound-normalised constraint violation, feasible ones by cost).
 
     Example:
       >>> GASettings(population=50, generations=100).tournament
@@ -154,47 +201,39 @@ class GASettings:
         """``threshold``, or ``n_init`` where it is None."""
         return self.n_init if self.threshold is None else self.threshold
 
-    def mutation_capacity(self) -> int:
-        """Children mutated at most per generation (static): all ``2λ`` for small λ, else
-        the mean plus six standard deviations of the binomial draw at the highest rate.
 
-        A draw of more (probability below 1e-8) mutates only the first ``capacity``.
-        """
-        m = 2 * self.offspring_pairs
-        p = max(max(self._rates()), 1e-3)
-        return min(m, math.ceil(m * p + 6.0 * math.sqrt(m * p * (1 - p)) + 2))
-
-    def _rates(self) -> tuple[float, ...]:
+    def rates(self) -> tuple[float, ...]:
+        """Mutation rate per strategy index."""
         if self.mutation_rate is not None:
             return (float(self.mutation_rate),) * len(STRATEGIES)
         return (0.10, 0.15, 0.15, 0.15)
 
-    def mutation_rates(self) -> jax.Array:
-        """``(4,)`` mutation rate per strategy index."""
-        return jnp.asarray(self._rates(), jnp.float32)
+    def config(self) -> GAConfig:
+        """The static part: shapes, schedule kind, ranking, mutation capacity."""
+        return GAConfig(population=self.population, tournament=self.tournament,
+                        offspring_pairs=self.offspring_pairs, generations=self.generations,
+                        anneal=self.anneal, ranking=self.ranking,
+                        capacity=mutation_capacity(self.offspring_pairs, max(self.rates())))
 
-    def schedule(self) -> Callable[[jax.Array], jax.Array | float]:
-        """Factor on ``update_step`` and ``update_noise`` per generation (an optax schedule;
-        the constant 1 for ``anneal="none"``, which then never imports optax)."""
-        if self.anneal == "none":
-            return lambda generation: 1.0
-        import optax  # 0.08 s of every process's start, for the annealed runs only
+    def params(self) -> GAParams:
+        """The traced part: rates and step sizes."""
+        def f32(v):
+            return jnp.asarray(v, jnp.float32)
 
-        g, f = self.generations, self.anneal_final
-        if self.anneal == "linear":
-            return optax.linear_schedule(1.0, f, g)
-        if self.anneal == "cosine":
-            return optax.cosine_decay_schedule(1.0, g, alpha=f)
-        if self.anneal == "exponential":
-            return optax.exponential_decay(1.0, g, max(f, 1e-12))
-        raise ValueError(f"GASettings.anneal={self.anneal!r}: no schedule for it")
+        return GAParams(crossover_rate=f32(self.crossover_rate),
+                        mutation_rates=f32(self.rates()), update_step=f32(self.update_step),
+                        update_noise=f32(self.update_noise), smooth_rate=f32(self.smooth_rate),
+                        anneal_final=f32(self.anneal_final))
 
 
-def program_settings(gs: GASettings, cs: CostSettings) -> GASettings:
-    """``gs`` with the fields that runs carry traced (``strategy``, ``n_init``,
-    ``threshold``) set to fixed values: the static settings of the compiled program, shared
-    by every run that differs only in those."""
-    return gs.replace(strategy=STRATEGIES[0], n_init=cs.min_points, threshold=None)
+def mutation_capacity(pairs: int, rate: float) -> int:
+    """Children mutated at most per generation (static): all ``2λ`` for small λ, else the
+    mean plus six standard deviations of the binomial draw at ``rate`` rounded up to a
+    multiple of :data:`CAPACITY_STEP`. A draw of more (probability below 1e-8) mutates only
+    the first ``capacity``."""
+    m = 2 * pairs
+    p = min(1.0, max(CAPACITY_STEP, math.ceil(rate / CAPACITY_STEP) * CAPACITY_STEP))
+    return min(m, math.ceil(m * p + 6.0 * math.sqrt(m * p * (1 - p)) + 2))
 
 
 def strategy_index(name: str) -> int:
@@ -204,6 +243,21 @@ def strategy_index(name: str) -> int:
     return STRATEGIES.index(name)
 
 
+def schedule(kind: str, final: jax.Array, generations: int, g: jax.Array) -> jax.Array:
+    """Factor on ``update_step`` and ``update_noise`` at generation ``g``: 1 falling to
+    ``final`` over the run (``kind`` static, ``final`` traced)."""
+    if kind == "none":
+        return jnp.float32(1.0)
+    t = jnp.minimum(g / generations, 1.0)
+    if kind == "linear":
+        return 1.0 + (final - 1.0) * t
+    if kind == "cosine":
+        return final + (1.0 - final) * 0.5 * (1.0 + jnp.cos(jnp.pi * t))
+    if kind == "exponential":
+        return jnp.maximum(final, 1e-12) ** t
+    raise ValueError(f"anneal={kind!r}: no schedule for it")
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GAState:
@@ -211,30 +265,27 @@ class GAState:
 
     Attributes:
       points: ``(P, n_max, 3)`` population; ``counts`` ``(P,)``.
-      terms: ``(P, 4)`` raw f1, f2, f3, f4; ``feasible`` ``(P, 3)`` bool per hard constraint.
-      cost: ``(P,)`` normalised weighted cost.
-      rank: ``(P,)`` what the GA minimises (``cost``, or feasibility first; see
-        ``GASettings.ranking``).
-      key: the run's PRNG key (generation g draws stream g of :func:`counter_uniforms`
-        under it, the initial population stream :data:`INIT_STREAM`);
-        ``generation``: generations done (int32 scalar).
-      strategy: strategy index (int32 scalar), traced so strategies share a program.
-      threshold: ``threshold_insert_delete``'s threshold (int32 scalar, traced likewise).
-      source, destination: ``(3,)``.
+      raw: ``(P, T)`` raw cost terms; scaled: ``(P, T)`` bound-normalised;
+        satisfied: ``(P, C)`` bool per hard constraint.
+      cost: ``(P,)`` normalised weighted cost; rank: ``(P,)`` what the GA minimises
+        (``cost``, or feasibility first; see ``GASettings.ranking``).
+      key: the run's PRNG key (generation g draws stream g of :func:`draws`);
+        generation: generations done (int32 scalar).
+      strategy, threshold: strategy index and ``threshold_insert_delete``'s threshold
+        (int32 scalars, traced so runs that differ in them share a program).
     """
 
     points: jax.Array
     counts: jax.Array
-    terms: jax.Array
-    feasible: jax.Array
+    raw: jax.Array
+    scaled: jax.Array
+    satisfied: jax.Array
     cost: jax.Array
     rank: jax.Array
     key: jax.Array
     generation: jax.Array
     strategy: jax.Array
     threshold: jax.Array
-    source: jax.Array
-    destination: jax.Array
 
 
 @jax.tree_util.register_dataclass
@@ -244,9 +295,9 @@ class Records:
 
     Attributes:
       best_cost, mean_cost: ``(G,)``.
-      best_terms: ``(G, 4)`` raw f1, f2, f3, f4 of the best individual.
-      satisfied: ``(G, 3)`` individuals with f1 = 0, f2 = 0, f3 = 0.
-      feasible: ``(G,)`` individuals satisfying all three.
+      best_terms: ``(G, T)`` raw terms of the best individual.
+      satisfied: ``(G, C)`` individuals satisfying each hard constraint.
+      feasible: ``(G,)`` individuals satisfying all of them.
       best_count: ``(G,)`` control points of the best individual.
     """
 
@@ -258,73 +309,59 @@ class Records:
     best_count: jax.Array
 
 
-def _score(terrain, points, counts, cs: CostSettings):
-    ev = evaluate_population(terrain, points, counts, cs, few_kernels=True)
-    flags = jnp.stack([ev.f1 == 0, ev.f2 == 0, ev.f3 == 0], axis=-1)
-    return ev, ev.terms(), flags
+def _score(problem: Problem, points, counts, cc: CostConfig):
+    return evaluate_population(problem.terrain, problem.mission, problem.terms, points,
+                               counts, cc)
 
 
-def _cost(terrain, terms, points, counts, cs: CostSettings, gs: GASettings):
-    """``(cost, rank)`` of raw ``terms`` (population mode normalises over these rows)."""
-    bounds = cost_bounds(terrain, points, counts, cs)
-    w = jnp.asarray(cs.weights, jnp.float32)
-    cost = jnp.sum(normalise(terms, bounds, cs) * w, axis=-1)
-    if gs.ranking == "weighted":
+def _cost(problem: Problem, raw, scaled, cc: CostConfig, gc: GAConfig):
+    """``(cost, rank)`` of rows of raw and bound-normalised terms (population mode
+    normalises over these rows)."""
+    w = weights(problem.terms)
+    cost = jnp.sum(normalise(raw, scaled, cc) * w, axis=-1)
+    if gc.ranking == "weighted":
         return cost, cost
-    b1, b2, b3 = bounds[:3]
-    violation = w[0] * terms[:, 0] / b1 + w[1] * terms[:, 1] / b2 + w[2] * terms[:, 2] / b3
-    feasible = jnp.all(terms[:, :3] == 0, axis=1)
+    hard = jnp.asarray([t.constraint for t in problem.terms])
+    violation = jnp.sum(jnp.where(hard, scaled * w, 0.0), axis=-1)
+    feasible = jnp.all(jnp.where(hard, raw == 0, True), axis=-1)
     # Feasible costs lie in [0, sum(w)]; every infeasible rank lies above that.
     return cost, jnp.where(feasible, cost, jnp.sum(w) + 1.0 + violation)
 
 
-def init(
-    key: jax.Array,
-    terrain: Terrain,
-    source: jax.Array,
-    destination: jax.Array,
-    cs: CostSettings,
-    gs: GASettings,
-    strategy: jax.Array | int = 0,
-    n_init: jax.Array | int | None = None,
-    threshold: jax.Array | int | None = None,
-) -> GAState:
+def _uniforms(key: jax.Array, stream: jax.Array, n: int) -> jax.Array:
+    """``(n,)`` uniforms in [0, 1) of stream ``stream`` under the run's key."""
+    return jax.random.uniform(jax.random.fold_in(key, stream), (n,))
+
+
+def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
+         strategy: jax.Array | int, n_init: jax.Array | int,
+         threshold: jax.Array | int) -> GAState:
     """The initial population (traceable): ``n_init`` control points per path, interior
-    x and y uniform over the terrain, z uniform in the feasible band; padding repeats the
+    x and y uniform over the terrain, z uniform in the band; padding repeats the
     destination.
 
-    ``strategy``, ``n_init`` and ``threshold`` may be traced (default: ``gs``'s), so runs
-    that differ only in them share one compiled program (see :func:`program_settings`).
+    ``key``: a ``jax.random.PRNGKey``; ``strategy``, ``n_init`` and ``threshold`` may be
+    traced.
     """
-    lo, hi = box(terrain, cs)
-    p, n_max = gs.population, cs.max_points
-    u = counter_uniforms(key, jnp.full((1,), INIT_STREAM, jnp.uint32), p * n_max * 3)
-    u = u.reshape(p, n_max, 3)
-    n = jnp.asarray(gs.n_init if n_init is None else n_init, jnp.int32)
-    if threshold is None:
-        threshold = n if gs.threshold is None else gs.threshold  # n may be traced
+    del params  # the initial population uses no rate
+    cc, gc = cfg.cost, cfg.ga
+    terrain, mission = problem.terrain, problem.mission
+    lo, hi = box(terrain, mission)
+    p, n_max = gc.population, cc.max_points
+    u = _uniforms(key, INIT_STREAM, p * n_max * 3).reshape(p, n_max, 3)
+    n = jnp.asarray(n_init, jnp.int32)
     xy = lo[:2] + u[..., :2] * (hi[:2] - lo[:2])
-    z = ops.band_z(u[..., 2], terrain, xy[..., 0], xy[..., 1], cs.d_min, cs.d_max)
+    z = ops.band_z(u[..., 2], terrain, xy[..., 0], xy[..., 1], mission.d_min, mission.d_max)
     pts = jnp.concatenate([xy, jnp.clip(z, lo[2], hi[2])[..., None]], axis=-1)
     k = jnp.arange(n_max)[None, :, None]
-    pts = jnp.where(k == 0, source, jnp.where(k >= n - 1, destination, pts))
+    pts = jnp.where(k == 0, mission.source, jnp.where(k >= n - 1, mission.destination, pts))
     counts = jnp.full((p,), n, jnp.int32)
-    _, terms, flags = _score(terrain, pts, counts, cs)
-    cost, rank = _cost(terrain, terms, pts, counts, cs, gs)
-    return GAState(
-        points=pts,
-        counts=counts,
-        terms=terms,
-        feasible=flags,
-        cost=cost,
-        rank=rank,
-        key=key,
-        generation=jnp.int32(0),
-        strategy=jnp.asarray(strategy, jnp.int32),
-        threshold=jnp.asarray(threshold, jnp.int32),
-        source=jnp.asarray(source, jnp.float32),
-        destination=jnp.asarray(destination, jnp.float32),
-    )
+    ev = _score(problem, pts, counts, cc)
+    cost, rank = _cost(problem, ev.raw, ev.scaled, cc, gc)
+    return GAState(points=pts, counts=counts, raw=ev.raw, scaled=ev.scaled,
+                   satisfied=ev.satisfied, cost=cost, rank=rank, key=key,
+                   generation=jnp.int32(0), strategy=jnp.asarray(strategy, jnp.int32),
+                   threshold=jnp.asarray(threshold, jnp.int32))
 
 
 def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold, smooth_rate):
@@ -333,118 +370,65 @@ def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold, smooth_rate):
     smooth_rate``)."""
     ins_del = jnp.where(u_op < 0.5, ops.OP_INSERT, ops.OP_DELETE)
     three = jnp.asarray([ops.OP_UPDATE, ops.OP_INSERT, ops.OP_DELETE])[
-        jnp.minimum((u_op * 3).astype(jnp.int32), 2)
-    ]
+        jnp.minimum((u_op * 3).astype(jnp.int32), 2)]
     op = jnp.select(
         [strategy == 0, strategy == 1, strategy == 2],
-        [
-            jnp.full(counts.shape, ops.OP_UPDATE),
-            ins_del,
-            jnp.where(counts <= threshold, ops.OP_INSERT, ops.OP_DELETE),
-        ],
-        three,
-    )
+        [jnp.full(counts.shape, ops.OP_UPDATE), ins_del,
+         jnp.where(counts <= threshold, ops.OP_INSERT, ops.OP_DELETE)],
+        three)
     op = jnp.where(u_rate < rate * smooth_rate, ops.OP_SMOOTH, op)
     return jnp.where(u_rate < rate, op, ops.OP_NONE)
 
 
-def _draw_counts(gs: GASettings) -> tuple[int, int, int]:
-    """``(pair, child, words)``: uniforms per generation for selection and crossover, for
-    the children, and the threefry words that hold both (rounded up to even)."""
-    pair = gs.offspring_pairs * (2 * gs.tournament + 2)
-    child = 2 * gs.offspring_pairs * (2 + ops.MUTATION_UNIFORMS)
-    return pair, child, pair + child + (pair + child) % 2
+def _draw_counts(gc: GAConfig) -> tuple[int, int]:
+    """``(pair, child)``: uniforms per generation for selection and crossover, and for the
+    children."""
+    pair = gc.offspring_pairs * (2 * gc.tournament + 2)
+    child = 2 * gc.offspring_pairs * (2 + ops.MUTATION_UNIFORMS)
+    return pair, child
 
 
-INIT_STREAM = 0xFFFFFFFF
-"""The counter stream of the initial population (generations are streams 0 .. 2**31 - 1)."""
-
-
-def counter_uniforms(key: jax.Array, streams: jax.Array, n: int) -> jax.Array:
-    """``(B, n)`` uniforms in [0, 1): uniform ``i`` of stream ``s`` (``streams`` ``(B,)``,
-    uint32) is word ``i % 2`` of the threefry2x32 block of counter ``(s, i // 2)`` under
-    ``key``, its 23 high bits the mantissa of a float in [1, 2), less 1 (as
-    ``jax.random.uniform`` makes floats), from one elementwise threefry.
-    """
-    if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):  # a typed key: its raw words
-        key = jax.random.key_data(key)
-    if key.shape != (2,):
-        raise ValueError(f"a threefry key of two uint32 words is needed, got shape {key.shape}"
-                         " (jax.random.PRNGKey(seed) makes one)")
-    b, half = streams.shape[0], -(-n // 2)
-    s = jnp.broadcast_to(streams.astype(jnp.uint32)[:, None], (b, half))
-    i = jnp.broadcast_to(jnp.arange(half, dtype=jnp.uint32), (b, half))
-    bits = jnp.stack(_threefry2x32(key, s, i), axis=-1).reshape(b, 2 * half)[:, :n]
-    return jax.lax.bitcast_convert_type((bits >> 9) | jnp.uint32(0x3F800000), jnp.float32) - 1.0
-
-
-_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
-
-
-def _threefry2x32(key: jax.Array, x0: jax.Array, x1: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Threefry-2x32 with 20 rounds (Salmon et al. 2011, Random123), the block function of
-    ``jax.random``'s default PRNG: ``key`` ``(2,)`` and counters ``x0, x1`` uint32.
-
-    Unrolled elementwise, it compiles to one fused kernel; JAX's own lowering on the CPU is
-    a rolled loop of nine (``jax.extend.random.threefry_2x32`` gives the same bits).
-    """
-    u32 = jnp.uint32
-    k0, k1 = key[0].astype(u32), key[1].astype(u32)
-    ks = (k0, k1, k0 ^ k1 ^ u32(0x1BD11BDA))
-    x0, x1 = x0 + ks[0], x1 + ks[1]
-    for i in range(5):
-        for r in _ROTATIONS[i % 2]:
-            x0 = x0 + x1
-            x1 = jax.lax.shift_left(x1, u32(r)) | jax.lax.shift_right_logical(x1, u32(32 - r))
-            x1 = x0 ^ x1
-        x0 = x0 + ks[(i + 1) % 3]
-        x1 = x1 + ks[(i + 2) % 3] + u32(i + 1)
-    return x0, x1
-
-
-def draws(key: jax.Array, generations: jax.Array, gs: GASettings):
+def draws(key: jax.Array, generations: jax.Array, gc: GAConfig):
     """The randomness of ``generations`` ``(B,)`` (int32): ``(u_pair (B, λ, 2k + 2),
     u_child (B, 2λ, 2 + MUTATION_UNIFORMS))`` uniforms in [0, 1).
 
-    Generation ``g`` is stream ``g`` of :func:`counter_uniforms` under the run's key, so a
-    generation's draws depend only on the key and its index: any split of the generations
-    into scans (chunks, checkpoints, blocks) gives the same run. All of them come from one
-    fused kernel, where ``jax.random``'s fold_in, split and uniform would make four calls,
-    each a rolled loop of kernels in the compiled program.
+    Generation ``g`` draws from ``fold_in(key, g)``, so its draws depend only on the key
+    and its index: any split of the generations into scans (chunks, checkpoints, blocks)
+    gives the same run.
     """
-    lam, k = gs.offspring_pairs, gs.tournament
-    pair, child, _ = _draw_counts(gs)
+    lam, k = gc.offspring_pairs, gc.tournament
+    pair, child = _draw_counts(gc)
     b = generations.shape[0]
-    u = counter_uniforms(key, generations, pair + child)
+    u = jax.vmap(lambda g: _uniforms(key, g, pair + child))(generations)
     return (u[:, :pair].reshape(b, lam, 2 * k + 2),
             u[:, pair:].reshape(b, 2 * lam, 2 + ops.MUTATION_UNIFORMS))
 
 
-def uniforms(key: jax.Array, generation: jax.Array, gs: GASettings):
-    """Generation ``generation``'s :func:`draws`: ``(u_pair (λ, 2k + 2), u_child (2λ, 2 +
-    MUTATION_UNIFORMS))``."""
-    u_pair, u_child = draws(key, jnp.reshape(generation, (1,)), gs)
+def uniforms(key: jax.Array, generation: jax.Array, gc: GAConfig):
+    """Generation ``generation``'s :func:`draws` (without the batch axis)."""
+    u_pair, u_child = draws(key, jnp.reshape(generation, (1,)), gc)
     return u_pair[0], u_child[0]
 
 
-def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, u=None):
+def step(state: GAState, problem: Problem, cfg: Config, params: GAParams, u=None):
     """One generation. Returns ``(new_state, records of this generation)``.
 
     ``u``: this generation's :func:`uniforms` (default: drawn here); :func:`run_scan`
-    draws a block of generations at once, in one vectorised kernel.
+    draws a block of generations at once.
     """
-    lam, k = gs.offspring_pairs, gs.tournament
-    u_pair, u_child = uniforms(state.key, state.generation, gs) if u is None else u
-    lo, hi = box(terrain, cs)
+    cc, gc = cfg.cost, cfg.ga
+    terrain, mission = problem.terrain, problem.mission
+    lam, k = gc.offspring_pairs, gc.tournament
+    u_pair, u_child = uniforms(state.key, state.generation, gc) if u is None else u
+    lo, hi = box(terrain, mission)
 
     # Selection and crossover of λ pairs.
     a = ops.tournament(u_pair[:, :k], state.rank)
-    b = ops.tournament(u_pair[:, k : 2 * k], state.rank)
+    b = ops.tournament(u_pair[:, k: 2 * k], state.rank)
     c1, n1, c2, n2 = jax.vmap(ops.crossover, in_axes=(0, 0, 0, 0, 0, None))(
         u_pair[:, 2 * k], state.points[a], state.counts[a], state.points[b],
-        state.counts[b], cs.min_points,
-    )
-    cross = u_pair[:, 2 * k + 1] < gs.crossover_rate
+        state.counts[b], cc.min_points)
+    cross = u_pair[:, 2 * k + 1] < params.crossover_rate
     c1 = jnp.where(cross[:, None, None], c1, state.points[a])
     n1 = jnp.where(cross, n1, state.counts[a])
     c2 = jnp.where(cross[:, None, None], c2, state.points[b])
@@ -452,172 +436,128 @@ def step(state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, u=N
     kids = jnp.concatenate([c1, c2])
     kn = jnp.concatenate([n1, n2])
 
-    # Knowledge-based mutation, driven by each child's own per-sample costs (at most `cap`
-    # children a generation; at the paper's rates most generations mutate none).
+    # Knowledge-based mutation, driven by each child's own per-sample costs (at most
+    # `capacity` children a generation; at the paper's rates most generations mutate none).
     op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
-                     gs.mutation_rates()[state.strategy], state.threshold, gs.smooth_rate)
-    cap = gs.mutation_capacity()
+                     params.mutation_rates[state.strategy], state.threshold,
+                     params.smooth_rate)
+    cap = gc.capacity
     blk = min(cap, RESCORE_BLOCK)
-    factor = gs.schedule()(state.generation)
+    factor = schedule(gc.anneal, params.anneal_final, gc.generations, state.generation)
     extent = jnp.max(hi[:2] - lo[:2])
-    segs = jnp.asarray(spline.segment_table(cs.min_points, cs.max_points, cs.samples))
+    segs = jnp.asarray(spline.segment_table(cc.min_points, cc.max_points, cc.samples))
 
     def mutated(u, pts, n, sample_cost, planes, o):
         """Children ``(pts, n)`` mutated by ops ``o`` from their own evaluation."""
         return jax.vmap(
             lambda u, p, c, q, cv, sg, o: ops.mutate(
-                u, terrain, p, c, q, cv, sg, o, step=gs.update_step * factor,
-                noise=gs.update_noise * factor * extent, d_min=cs.d_min, d_max=cs.d_max,
-                lower=lo, upper=hi, min_points=cs.min_points,
-            )
-        )(u, pts, n, sample_cost, jnp.moveaxis(planes, 0, -1), segs[n - cs.min_points], o)
+                u, terrain, p, c, q, cv, sg, o, step=params.update_step * factor,
+                noise=params.update_noise * factor * extent, d_min=mission.d_min,
+                d_max=mission.d_max, lower=lo, upper=hi, min_points=cc.min_points)
+        )(u, pts, n, sample_cost, jnp.moveaxis(planes, 0, -1), segs[n - cc.min_points], o)
 
+    n_terms = len(problem.terms)
+    n_hard = sum(t.constraint for t in problem.terms)
     if blk == 2 * lam:
         # All children fit one block (small λ, the paper's 1): one loop body scores them,
         # and on a second trip, taken when any child is mutated, mutates and scores them
-        # again. The program then holds one copy of the cost, not two; a child that is not
-        # mutated is scored again to the same values.
+        # again, so the program holds one copy of the cost, not two (it compiles faster).
         def score_trip(i, carry):
-            pts, n, _, _, sample_cost, planes = carry
+            pts, n, _, _, _, sample_cost, planes = carry
             pts, n = jax.lax.cond(
                 i > 0, lambda: mutated(u_child[:, 2:], pts, n, sample_cost, planes, op),
                 lambda: (pts, n))
-            ev, terms, flags = _score(terrain, pts, n, cs)
-            return pts, n, terms, flags, ev.sample_cost, ev.planes
+            ev = _score(problem, pts, n, cc)
+            return pts, n, ev.raw, ev.scaled, ev.satisfied, ev.sample_cost, ev.planes
 
-        m, S = 2 * lam, cs.samples
+        m, S = 2 * lam, cc.samples
         # Placeholders shaped like the evaluation, made from `kids` so that under shard_map
         # they vary over the mesh as the loop's outputs do.
         zeros = [jax.lax.full_like(kids, 0, dtype=d, shape=sh)
-                 for d, sh in ((jnp.float32, (m, 4)), (bool, (m, 3)), (jnp.float32, (m, S)),
+                 for d, sh in ((jnp.float32, (m, n_terms)), (jnp.float32, (m, n_terms)),
+                               (bool, (m, n_hard)), (jnp.float32, (m, S)),
                                (jnp.float32, (3, m, S)))]
-        kids, kn, kterms, kflags, _, _ = jax.lax.fori_loop(
+        kids, kn, kraw, kscaled, ksat, _, _ = jax.lax.fori_loop(
             0, 1 + jnp.any(op != ops.OP_NONE).astype(jnp.int32), score_trip,
             (kids, kn, *zeros))
     else:
         # Children that are not mutated keep this evaluation; the mutated ones (sorted
         # first) are mutated and scored again in blocks of RESCORE_BLOCK, as many as needed.
-        ev, kterms, kflags = _score(terrain, kids, kn, cs)
+        ev = _score(problem, kids, kn, cc)
+        kraw, kscaled, ksat = ev.raw, ev.scaled, ev.satisfied
         n_blocks = -(-cap // blk)
         order = jnp.argsort(op == ops.OP_NONE, stable=True)  # the mutated children first
         order = order[jnp.minimum(jnp.arange(n_blocks * blk), 2 * lam - 1)]
         n_mut = jnp.minimum(jnp.sum(op != ops.OP_NONE), cap)
 
         def mutate_block(b, carry):
-            pts, n, terms, flags = carry
             pos = b * blk + jnp.arange(blk)
             sel = order[pos]
             m_pts, m_n = mutated(u_child[sel, 2:], kids[sel], kn[sel], ev.sample_cost[sel],
                                  ev.planes[:, sel], op[sel])
-            _, m_terms, m_flags = _score(terrain, m_pts, m_n, cs)
+            m_ev = _score(problem, m_pts, m_n, cc)
             # Only positions < n_mut write: later ones are unmutated or clamped duplicates.
             sel = jnp.where(pos < n_mut, sel, 2 * lam)  # out of range: the scatter drops it
-            return (pts.at[sel].set(m_pts, mode="drop"), n.at[sel].set(m_n, mode="drop"),
-                    terms.at[sel].set(m_terms, mode="drop"),
-                    flags.at[sel].set(m_flags, mode="drop"))
+            new = (m_pts, m_n, m_ev.raw, m_ev.scaled, m_ev.satisfied)
+            return tuple(c.at[sel].set(v, mode="drop") for c, v in zip(carry, new,
+                                                                         strict=True))
 
-        kids, kn, kterms, kflags = jax.lax.fori_loop(
-            0, -(-n_mut // blk), mutate_block, (kids, kn, kterms, kflags))
+        kids, kn, kraw, kscaled, ksat = jax.lax.fori_loop(
+            0, -(-n_mut // blk), mutate_block, (kids, kn, kraw, kscaled, ksat))
 
     # Survivor selection: each pair's better child replaces one of the λ worst.
-    all_pts = jnp.concatenate([state.points, kids])
-    all_n = jnp.concatenate([state.counts, kn])
-    all_terms = jnp.concatenate([state.terms, kterms])
-    all_cost, all_rank = _cost(terrain, all_terms, all_pts, all_n, cs, gs)
-    p = gs.population
+    all_raw = jnp.concatenate([state.raw, kraw])
+    all_scaled = jnp.concatenate([state.scaled, kscaled])
+    all_cost, all_rank = _cost(problem, all_raw, all_scaled, cc, gc)
+    p = gc.population
     kid_rank = all_rank[p:]
     first = kid_rank[:lam] <= kid_rank[lam:]
     win = jnp.where(first, jnp.arange(lam), jnp.arange(lam) + lam)
     _, worst = jax.lax.top_k(all_rank[:p], lam)
     points = state.points.at[worst].set(kids[win])
     counts = state.counts.at[worst].set(kn[win])
-    terms = state.terms.at[worst].set(kterms[win])
-    feasible = state.feasible.at[worst].set(kflags[win])
-    if cs.normalisation == "population":
-        cost, rank = _cost(terrain, terms, points, counts, cs, gs)
+    raw = state.raw.at[worst].set(kraw[win])
+    scaled = state.scaled.at[worst].set(kscaled[win])
+    satisfied = state.satisfied.at[worst].set(ksat[win])
+    if cc.normalisation == "population":
+        cost, rank = _cost(problem, raw, scaled, cc, gc)
     else:
         cost = all_cost[:p].at[worst].set(all_cost[p:][win])
         rank = all_rank[:p].at[worst].set(kid_rank[win])
 
     best = jnp.argmin(rank)
-    total, *satisfied, n_feasible = reduce_together(
-        (cost, *feasible.T, jnp.all(feasible, axis=1)), ("sum",) * 5, axis=0)
     rec = Records(
         best_cost=cost[best],
-        mean_cost=total / p,
-        best_terms=terms[best],
-        satisfied=jnp.stack(satisfied),
-        feasible=n_feasible,
+        mean_cost=jnp.mean(cost),
+        best_terms=raw[best],
+        satisfied=jnp.sum(satisfied, axis=0, dtype=jnp.int32),
+        feasible=jnp.sum(jnp.all(satisfied, axis=1), dtype=jnp.int32),
         best_count=counts[best],
     )
     new = dataclasses.replace(
-        state, points=points, counts=counts, terms=terms, feasible=feasible, cost=cost,
-        rank=rank, generation=state.generation + 1,
-    )
+        state, points=points, counts=counts, raw=raw, scaled=scaled, satisfied=satisfied,
+        cost=cost, rank=rank, generation=state.generation + 1)
     return new, rec
 
 
-#: One generation's :class:`Records` fields in a packed row, with their widths.
-RECORD_COLUMNS = (("best_cost", 1), ("mean_cost", 1), ("best_terms", 4), ("satisfied", 3),
-                  ("feasible", 1), ("best_count", 1))
-RECORD_WIDTH = sum(w for _, w in RECORD_COLUMNS)
-"""Columns of one generation's :func:`pack_records` row."""
-_INT_RECORDS = ("satisfied", "feasible", "best_count")
-
-
-def pack_records(rec: Records) -> jax.Array:
-    """One generation's records as one ``(RECORD_WIDTH,)`` float32 row (the counts are exact
-    in float32 below 2**24): a scan then stacks one array instead of six, each its own
-    kernel in the compiled program."""
-    return jnp.concatenate([jnp.ravel(getattr(rec, name)).astype(jnp.float32)
-                            for name, _ in RECORD_COLUMNS])
-
-
-def unpack_records(packed) -> Records:
-    """The :class:`Records` of :func:`pack_records` rows ``(..., RECORD_WIDTH)`` (NumPy or
-    JAX arrays)."""
-    fields, start = {}, 0
-    for name, width in RECORD_COLUMNS:
-        col = packed[..., start : start + width]
-        col = col[..., 0] if width == 1 else col
-        fields[name] = col.astype(jnp.int32) if name in _INT_RECORDS else col
-        start += width
-    return Records(**fields)
-
-
-def run_scan(
-    state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, length: int
-) -> tuple[GAState, Records]:
+def run_scan(state: GAState, problem: Problem, cfg: Config, params: GAParams,
+             length: int) -> tuple[GAState, Records]:
     """``length`` generations in one ``lax.scan`` (traceable): the final state and the
-    :class:`Records`, each leaf led by the generation axis."""
-    state, packed = run_scan_packed(state, terrain, cs, gs, length)
-    return state, unpack_records(packed)
-
-
-def run_scan_packed(
-    state: GAState, terrain: Terrain, cs: CostSettings, gs: GASettings, length: int
-) -> tuple[GAState, jax.Array]:
-    """:func:`run_scan` with the records as :func:`pack_records` rows ``(length,
-    RECORD_WIDTH)``, as the planner's compiled programs return them.
+    :class:`Records`, each leaf led by the generation axis.
 
     The generations' uniforms are drawn in blocks (the largest divisor of ``length`` whose
-    draws fit in :data:`DRAW_BLOCK` floats), one kernel per block.
+    draws fit in :data:`DRAW_BLOCK` floats).
     """
-    per_gen = _draw_counts(gs)[2]
+    per_gen = sum(_draw_counts(cfg.ga))
     block = max(b for b in range(1, length + 1)
                 if length % b == 0 and (b * per_gen <= DRAW_BLOCK or b == 1))
 
     def one_block(st, first):
-        u = draws(st.key, first + jnp.arange(block, dtype=jnp.int32), gs)
-        return jax.lax.scan(lambda s, d: _pack_step(s, terrain, cs, gs, d), st, u)
+        u = draws(st.key, first + jnp.arange(block, dtype=jnp.int32), cfg.ga)
+        return jax.lax.scan(lambda s, d: step(s, problem, cfg, params, d), st, u)
 
-    if block == length:  # one block: no outer loop (a loop of one trip still compiles)
+    if block == length:  # one block: no outer loop
         return one_block(state, state.generation)
     firsts = state.generation + block * jnp.arange(length // block, dtype=jnp.int32)
-    state, packed = jax.lax.scan(one_block, state, firsts)
-    return state, packed.reshape(length, RECORD_WIDTH)
-
-
-def _pack_step(state, terrain, cs, gs, u):
-    state, rec = step(state, terrain, cs, gs, u)
-    return state, pack_records(rec)
+    state, rec = jax.lax.scan(one_block, state, firsts)
+    return state, jax.tree.map(lambda x: x.reshape(length, *x.shape[2:]), rec)

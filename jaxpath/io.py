@@ -1,6 +1,6 @@
 """Results and checkpoints on disk: ``.npz`` arrays plus readable JSON, written atomically.
 
-A saved run is ``<stem>.npz`` (every array of the :class:`~jaxpath.planner.Result`) and
+A saved run is ``<stem>.npz`` (every array of the :class:`~jaxpath.result.Result`) and
 ``<stem>.json`` (format version, settings, a per-run summary). Each file is written to a
 temporary name in the same folder, flushed and renamed, so a crash never leaves a half-written
 result and never destroys an earlier one.
@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from jaxpath.cost import CostSettings
+from jaxpath.costs import CostSettings
 from jaxpath.ga import STRATEGIES, GASettings, GAState, Records
+from jaxpath.result import Result
 
 __all__ = [
     "FORMAT_VERSION",
@@ -29,13 +30,10 @@ __all__ = [
     "write_atomic",
 ]
 
-FORMAT_VERSION = 3
-"""3: counter-based draws (generation g is threefry stream g under the run's unsplit key),
-so a checkpoint of version 2 would resume on other random numbers and is refused with a
-clear error; results of version 2 (the same layout) still load. 2: ``GAState.threshold``
-and ``fold_in(key, g)`` draws."""
-
-_RESULT_VERSIONS = (2, FORMAT_VERSION)
+FORMAT_VERSION = 4
+"""4: cost terms by name (``term_names``; raw, normalised and per-constraint feasibility
+per term) and ``fold_in(key, g)`` draws. Files of versions 2 and 3 (the fixed four-term
+layout) are refused with an error naming their version."""
 
 
 def write_atomic(path: str | Path, write) -> Path:
@@ -68,13 +66,16 @@ def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def settings_dict(cs: CostSettings, gs: GASettings) -> dict[str, Any]:
-    """Both settings as plain JSON-able dicts."""
-    return {"cost": dataclasses.asdict(cs), "ga": dataclasses.asdict(gs)}
+    """Both settings as plain JSON-able dicts (extra cost terms by name and fields)."""
+    return {"cost": cs.to_dict(), "ga": dataclasses.asdict(gs)}
 
 
 def settings_from_dict(d: dict[str, Any]) -> tuple[CostSettings, GASettings]:
-    """Inverse of :func:`settings_dict` (validated again)."""
-    return CostSettings(**d["cost"]), GASettings(**d["ga"])
+    """Inverse of :func:`settings_dict` (validated again). Extra cost terms are code, not
+    data: they are not rebuilt (the result's ``term_names`` still name them)."""
+    cost = {k: v for k, v in d["cost"].items() if k != "extra_terms"}
+    cost["weights"] = tuple(cost["weights"])
+    return CostSettings(**cost), GASettings(**d["ga"])
 
 
 def _stem(path: str | Path) -> Path:
@@ -91,48 +92,53 @@ def _unflatten(cls, prefix: str, z) -> Any:
     return cls(**{f.name: np.asarray(z[f"{prefix}.{f.name}"]) for f in dataclasses.fields(cls)})
 
 
-def save_result(result, path: str | Path) -> tuple[Path, Path]:
-    """Save a :class:`~jaxpath.planner.Result` as ``<stem>.npz`` and ``<stem>.json``.
+def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
+    """Save a :class:`~jaxpath.result.Result` as ``<stem>.npz`` and ``<stem>.json``.
 
-    Returns the two paths. The JSON holds the format version, the settings and, per run, the
-    seed, strategy, best path (control points), raw terms, cost and feasibility.
+    Returns the two paths. The JSON holds the format version, the settings, the term names
+    and, per run, the seed, strategy, best path (control points), raw and normalised terms
+    by name, cost, and each constraint's verdict at the GA's samples and on the dense check.
     """
     stem = _stem(path)
-    arrays = {
-        "best_points": result.best_points,
-        "best_counts": result.best_counts,
-        "best_terms": result.best_terms,
-        "dense": result.dense,
-        "seeds": result.seeds,
-        "strategies": result.strategies,
-        **_flatten("history", result.history),
-        **_flatten("final", result.final),
-    }
+    arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
+    arrays.update(_flatten("history", result.history))
+    arrays.update(_flatten("final", result.final))
     npz, js = stem.with_suffix(".npz"), stem.with_suffix(".json")
     _write_npz(npz, arrays)
-    runs = []
-    for i in range(result.seeds.size):
-        f1, f2, f3, f4, cost = (float(v) for v in result.best_terms[i])
-        runs.append({
-            "seed": int(result.seeds[i]),
-            "strategy": STRATEGIES[int(result.strategies[i])],
-            "control_points": result.path(i).astype(float).round(4).tolist(),
-            "f1": f1, "f2": f2, "f3": f3, "length": f4, "cost": cost,
-            "feasible": bool(result.feasible[i]),
-            "dense_feasible": bool(result.dense_feasible[i]),
-            "dense": dict(zip(("f1", "f2", "f3", "length"),
-                              (float(v) for v in result.dense[i, :4]), strict=True)),
-        })
+    names, hard = result.term_names, result.constraint_names
+
+    def by_name(keys, row, cast=float):
+        return {k: cast(v) for k, v in zip(keys, row, strict=True)}
+
+    runs = [{
+        "seed": int(result.seeds[i]),
+        "strategy": STRATEGIES[int(result.strategies[i])],
+        "control_points": result.path(i).astype(float).round(4).tolist(),
+        "terms": by_name(names, result.best_terms[i]),
+        "normalised": by_name(names, result.best_normalised[i]),
+        "cost": float(result.best_cost[i]),
+        "satisfied": by_name(hard, result.best_satisfied[i], bool),
+        "feasible": bool(result.feasible[i]),
+        "dense_terms": by_name(names, result.dense[i]),
+        "dense_satisfied": by_name(hard, result.dense_satisfied[i], bool),
+        "dense_feasible": bool(result.dense_feasible[i]),
+    } for i in range(result.seeds.size)]
     _write_json(js, {
         "format": "jaxpath-result",
         "format_version": FORMAT_VERSION,
         "arrays": npz.name,
+        "term_names": list(names),
+        "constraint_names": list(hard),
         "settings": settings_dict(result.cost_settings, result.ga_settings),
         "dense_samples": int(result.dense_samples),
         "wall_s": float(result.wall_s),
         "runs": runs,
     })
     return npz, js
+
+
+_ARRAYS = ("best_points", "best_counts", "best_terms", "best_normalised", "best_cost",
+           "best_satisfied", "dense", "dense_satisfied", "seeds", "strategies")
 
 
 def _read_json(path: Path, kind: str) -> dict[str, Any]:
@@ -142,32 +148,29 @@ def _read_json(path: Path, kind: str) -> dict[str, Any]:
         meta = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"{path} is not valid JSON: {e}") from e
-    if meta.get("format") != kind or meta.get("format_version") not in _RESULT_VERSIONS:
+    if meta.get("format") != kind:
+        raise ValueError(f"{path} is not a {kind} file (format={meta.get('format')!r})")
+    if meta.get("format_version") != FORMAT_VERSION:
         raise ValueError(
-            f"{path} is not a {kind} of format version {' or '.join(map(str, _RESULT_VERSIONS))} "
-            f"(format={meta.get('format')!r}, version={meta.get('format_version')!r})"
-        )
+            f"{path} is a {kind} of format version {meta.get('format_version')!r}; this "
+            f"jaxpath reads version {FORMAT_VERSION} only (cost terms by name): re-run the "
+            "plan to write it again")
     return meta
 
 
-def load_result(path: str | Path):
+def load_result(path: str | Path) -> Result:
     """Load a result saved by :func:`save_result` (give the ``.json``, ``.npz`` or stem)."""
-    from jaxpath.planner import Result
-
     stem = _stem(path)
     meta = _read_json(stem.with_suffix(".json"), "jaxpath-result")
     cs, gs = settings_from_dict(meta["settings"])
     with np.load(stem.with_suffix(".npz")) as z:
         return Result(
-            best_points=z["best_points"],
-            best_counts=z["best_counts"],
-            best_terms=z["best_terms"],
+            term_names=tuple(meta["term_names"]),
+            constraint_names=tuple(meta["constraint_names"]),
+            **{name: z[name] for name in _ARRAYS},
             history=_unflatten(Records, "history", z),
             final=_unflatten(GAState, "final", z),
-            dense=z["dense"],
             dense_samples=int(meta["dense_samples"]),
-            seeds=z["seeds"],
-            strategies=z["strategies"],
             cost_settings=cs,
             ga_settings=gs,
             wall_s=float(meta["wall_s"]),
@@ -207,9 +210,9 @@ def load_checkpoint(path, seeds, strategies, cs: CostSettings, gs: GASettings):
         if meta.get("format") != "jaxpath-checkpoint" or meta.get("format_version") != (
             FORMAT_VERSION
         ):
-            raise ValueError(f"{path} is not a jaxpath checkpoint of version {FORMAT_VERSION}")
-        saved_cs, saved_gs = settings_from_dict(meta["settings"])
-        if (saved_cs, saved_gs) != (cs, gs):
+            raise ValueError(f"{path} is not a jaxpath checkpoint of version {FORMAT_VERSION} "
+                             f"(version {meta.get('format_version')!r})")
+        if json.loads(json.dumps(settings_dict(cs, gs))) != meta["settings"]:
             raise ValueError(f"{path} was written with other settings: {meta['settings']}")
         if not np.array_equal(z["seeds"], seeds) or not np.array_equal(z["strategies"],
                                                                        strategies):

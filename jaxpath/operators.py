@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxpath.cost import point_costs, segment_sums
+from jaxpath.costs.segments import point_costs, segment_sums
 from jaxpath.terrain import Terrain, height_at
 
 __all__ = [

@@ -1,10 +1,14 @@
 """Batched GA runs: many seeds (and strategies, and same-shaped terrains) as one program.
 
-``run`` validates everything on the host, then maps :func:`jaxpath.ga.init` and
-:func:`jaxpath.ga.run_scan_packed` over the batch and scans the generations in chunks (one compile
+:func:`run` validates everything on the host, then maps :func:`jaxpath.ga.init` and
+:func:`jaxpath.ga.run_scan` over the batch and scans the generations in chunks (one compile
 per chunk length), which is where progress is printed and checkpoints are written. The best
-path of every run is re-checked on a dense curve, because a path feasible at S samples can
-still clip the ground between them.
+path of every run is re-checked on a dense curve (:func:`dense_check`), because a path
+feasible at S samples can still clip the ground between them.
+
+Only shapes and structure are static (:class:`jaxpath.ga.Config`); the terrain, the mission,
+the cost terms and the GA's rates are traced, so changing a weight, the band, the angle,
+the margin or a rate between two runs of the same shapes compiles nothing.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -24,11 +29,12 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from jaxpath import ga
-from jaxpath.baseline import numpy_population_cost
-from jaxpath.compiler import O1_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS, Program
-from jaxpath.cost import CostSettings, check_population, evaluate_population
-from jaxpath.ga import GASettings, GAState, Records
+from jaxpath import ga, io
+from jaxpath.backend import COMPILER_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS
+from jaxpath.costs import CostSettings, check_population, evaluate_population
+from jaxpath.ga import Config, GASettings, GAState, Problem, Records
+from jaxpath.mission import Mission
+from jaxpath.result import Result
 from jaxpath.terrain import Terrain
 
 try:  # jax >= 0.6
@@ -36,55 +42,13 @@ try:  # jax >= 0.6
 except ImportError:  # older jax
     from jax.experimental.shard_map import shard_map as _shard_map
 
-__all__ = ["RUNS", "Result", "dense_check", "dense_samples", "run", "run_mesh"]
+__all__ = ["RUNS", "Evolution", "Inputs", "check_inputs", "dense_check", "dense_samples",
+           "evolve", "pad_runs", "result_of", "run", "run_mesh"]
 
 RUNS = "runs"
 """The mesh axis the runs (seeds) shard over."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Result:
-    """A batch of B runs, on the host (numpy arrays lead with B).
-
-    Attributes:
-      best_points: ``(B, n_max, 3)``; ``best_counts``: ``(B,)``.
-      best_terms: ``(B, 5)`` raw f1, f2, f3, f4 and the cost of each run's best path.
-      history: :class:`~jaxpath.ga.Records` with ``(B, G, ...)`` leaves.
-      final: the final :class:`~jaxpath.ga.GAState` (``(B, ...)`` leaves).
-      dense: ``(B, 5)`` f1, f2, f3, f4 and feasible (0/1) of the best paths on the dense
-        curve (``dense_samples`` samples).
-      dense_samples: samples of the dense re-check.
-      seeds: ``(B,)``; strategies: ``(B,)`` strategy indices.
-      cost_settings, ga_settings: the settings.
-      wall_s: wall time of the run (compile included).
-    """
-
-    best_points: np.ndarray
-    best_counts: np.ndarray
-    best_terms: np.ndarray
-    history: Records
-    final: GAState
-    dense: np.ndarray
-    dense_samples: int
-    seeds: np.ndarray
-    strategies: np.ndarray
-    cost_settings: CostSettings
-    ga_settings: GASettings
-    wall_s: float = 0.0
-
-    @property
-    def feasible(self) -> np.ndarray:
-        """``(B,)`` bool: the best path is feasible at S samples."""
-        return (self.best_terms[:, :3] == 0).all(axis=1)
-
-    @property
-    def dense_feasible(self) -> np.ndarray:
-        """``(B,)`` bool: the best path is feasible on the dense curve."""
-        return self.dense[:, 4] > 0
-
-    def path(self, i: int = 0) -> np.ndarray:
-        """Control points ``(n, 3)`` of run ``i``'s best path."""
-        return self.best_points[i, : self.best_counts[i]]
+Batching = Literal["map", "vmap"]
+BATCHINGS = ("map", "vmap")
 
 
 def _as_seeds(seeds) -> np.ndarray:
@@ -133,110 +97,6 @@ def _as_strategies(strategies, default: str, batch: int) -> np.ndarray:
     return arr
 
 
-def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
-    """A finite point inside the terrain's extent and above the ground (of every terrain in a
-    batch)."""
-    arr = np.asarray(p, np.float64)
-    if arr.shape != (3,) or not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be three finite numbers (x, y, z), got {p!r}")
-    single = _first(terrain)
-    x0, x1, y0, y1 = single.extent
-    if not (x0 <= arr[0] <= x1 and y0 <= arr[1] <= y1):
-        raise ValueError(
-            f"{name}={tuple(arr.tolist())} lies outside the terrain "
-            f"(x in [{x0}, {x1}], y in [{y0}, {y1}])"
-        )
-    top = max(float(t.height(arr[0], arr[1])) for t in _each(terrain))
-    if arr[2] <= top:
-        raise ValueError(
-            f"{name}={tuple(arr.tolist())} is not above the ground (height {top:.3f} there)"
-        )
-    return arr.astype(np.float32)
-
-
-def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
-                          cs: CostSettings, stacklevel: int = 3) -> None:
-    """Warn when an endpoint itself violates the clearance band (of any terrain in a batch):
-    then no path is feasible. Scored with the NumPy cost, so nothing compiles."""
-    pts = np.stack([np.repeat(src[None], 4, 0), np.repeat(dst[None], 4, 0)])
-    f2 = np.zeros(2)
-    for t in _each(terrain):
-        f2 = np.maximum(f2, numpy_population_cost(
-            np.asarray(t.heights), np.asarray(t.spacing), np.asarray(t.origin), pts,
-            np.full((2,), 4), d_min=cs.d_min, d_max=cs.d_max, min_angle_deg=cs.min_angle_deg,
-            samples=3, neighbourhood=cs.neighbourhood, weights=cs.weights, n_max=4)["f2"])
-    for name, f, p in zip(("source", "destination"), f2, (src, dst), strict=True):
-        if f > 0:
-            warnings.warn(
-                f"{name}={tuple(float(v) for v in p)} is outside the clearance band "
-                f"[d_min={cs.d_min}, d_max={cs.d_max}] of the terrain near it: no path "
-                "from it can be feasible", stacklevel=stacklevel)
-
-
-def _each(terrain: Terrain) -> list[Terrain]:
-    """The terrains of a batch (or the terrain itself); a batch's on the host."""
-    if terrain.heights.ndim == 2:
-        return [terrain]
-    host = jax.device_get(terrain)
-    return [jax.tree.map(lambda x, i=i: x[i], host) for i in range(host.heights.shape[0])]
-
-
-def _first(terrain: Terrain) -> Terrain:
-    """The first terrain of a batch (or the terrain itself), on the host."""
-    return _each(terrain)[0]
-
-
-def _init_runs(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs, batched_terrain):
-    # lax.map, not vmap, over runs: every run is computed by the same per-run program
-    # whatever the batch size, so run i of a batch is bit-identical to run i alone (a
-    # vmapped batch changes XLA's vectorisation, and with it the rounding).
-    def one(key, t, strategy):
-        return ga.init(key, t, src, dst, cs, gs, strategy, n_init, threshold)
-
-    if batched_terrain:
-        return jax.lax.map(lambda a: one(*a), (keys, terrain, strategies))
-    return jax.lax.map(lambda a: one(a[0], terrain, a[1]), (keys, strategies))
-
-
-def _scan_runs(state, terrain, cs, gs, length, batched_terrain):
-    if batched_terrain:  # see _init_runs for why runs are mapped, not vmapped
-        return jax.lax.map(lambda a: ga.run_scan_packed(a[0], a[1], cs, gs, length),
-                           (state, terrain))
-    return jax.lax.map(lambda st: ga.run_scan_packed(st, terrain, cs, gs, length), state)
-
-
-_init_batch = Program(_init_runs, options=ONCE_OPTIONS,
-                      static_argnames=("cs", "gs", "batched_terrain"))
-_scan_batch = Program(_scan_runs, options=SCAN_OPTIONS, donate_argnums=0,
-                      static_argnames=("cs", "gs", "length", "batched_terrain"))
-
-
-# Sharded over a mesh: every device runs the mapped program above on its block of runs
-# (shard_map: no collectives, so a run's numbers do not depend on the device count).
-
-
-def _init_sharded_runs(keys, terrain, src, dst, strategies, n_init, threshold, cs, gs,
-                       batched_terrain, mesh):
-    f = functools.partial(_init_runs, cs=cs, gs=gs, batched_terrain=batched_terrain)
-    t_spec = P(RUNS) if batched_terrain else P()
-    return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec, P(), P(), P(RUNS), P(), P()),
-                      out_specs=P(RUNS))(keys, terrain, src, dst, strategies, n_init, threshold)
-
-
-def _scan_sharded_runs(state, terrain, cs, gs, length, batched_terrain, mesh):
-    f = functools.partial(_scan_runs, cs=cs, gs=gs, length=length,
-                          batched_terrain=batched_terrain)
-    t_spec = P(RUNS) if batched_terrain else P()
-    return _shard_map(f, mesh=mesh, in_specs=(P(RUNS), t_spec), out_specs=P(RUNS))(
-        state, terrain)
-
-
-_init_sharded = Program(_init_sharded_runs, options=ONCE_OPTIONS,
-                        static_argnames=("cs", "gs", "batched_terrain", "mesh"))
-_scan_sharded = Program(_scan_sharded_runs, options=SCAN_OPTIONS, donate_argnums=0,
-                        static_argnames=("cs", "gs", "length", "batched_terrain", "mesh"))
-
-
 def run_mesh(devices=None, runs: int | None = None) -> Mesh | None:
     """The 1-D mesh (axis :data:`RUNS`) that :func:`run` shards its runs over.
 
@@ -267,7 +127,7 @@ def run_mesh(devices=None, runs: int | None = None) -> Mesh | None:
     return Mesh(np.asarray(devs, dtype=object), (RUNS,))
 
 
-def _pad_runs(tree, size: int):
+def pad_runs(tree, size: int):
     """Pad every leaf's leading (run) axis to ``size`` with copies of its last row."""
     def pad(x):
         x = np.asarray(x)
@@ -289,58 +149,210 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     return int(math.ceil(need / 1000) * 1000)
 
 
-def _evaluate_runs(terrain, points, counts, cs, batched_terrain):
-    """Row i of ``points`` ``(B, n_max, 3)`` on terrain i of a batch (or all on one terrain)."""
+def _each(terrain: Terrain) -> list[Terrain]:
+    """The terrains of a batch (or the terrain itself); a batch's on the host."""
+    if terrain.heights.ndim == 2:
+        return [terrain]
+    host = jax.device_get(terrain)
+    return [jax.tree.map(lambda x, i=i: x[i], host) for i in range(host.heights.shape[0])]
+
+
+def _first(terrain: Terrain) -> Terrain:
+    """The first terrain of a batch (or the terrain itself), on the host."""
+    return _each(terrain)[0]
+
+def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
+    """A finite point inside the terrain's extent and above the ground (of every terrain in a
+    batch)."""
+    arr = np.asarray(p, np.float64)
+    if arr.shape != (3,) or not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be three finite numbers (x, y, z), got {p!r}")
+    x0, x1, y0, y1 = _first(terrain).extent
+    if not (x0 <= arr[0] <= x1 and y0 <= arr[1] <= y1):
+        raise ValueError(f"{name}={tuple(arr.tolist())} lies outside the terrain "
+                         f"(x in [{x0}, {x1}], y in [{y0}, {y1}])")
+    top = max(float(t.height(arr[0], arr[1])) for t in _each(terrain))
+    if arr[2] <= top:
+        raise ValueError(
+            f"{name}={tuple(arr.tolist())} is not above the ground (height {top:.3f} there)")
+    return arr.astype(np.float32)
+
+
+def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
+                          cs: CostSettings, stacklevel: int) -> None:
+    """Warn when an endpoint's height above the ground under it lies outside the band (of
+    any terrain in a batch): then no path is feasible."""
+    for name, p in (("source", src), ("destination", dst)):
+        for t in _each(terrain):
+            above = float(p[2]) - float(t.height(p[0], p[1]))
+            if not cs.d_min <= above <= cs.d_max:
+                warnings.warn(
+                    f"{name}={tuple(float(v) for v in p)} is {above:.3f} above the ground, "
+                    f"outside the clearance band [d_min={cs.d_min}, d_max={cs.d_max}]: no "
+                    "path from it can be feasible", stacklevel=stacklevel)
+                break
+
+
+@dataclasses.dataclass(frozen=True)
+class Inputs:
+    """A run's validated inputs (host side): what :func:`evolve` compiles and runs."""
+
+    terrain: Terrain
+    mission: Mission
+    seeds: np.ndarray
+    strategies: np.ndarray
+    cost_settings: CostSettings
+    ga_settings: GASettings
+
+
+def check_inputs(terrain: Terrain, source, destination, cost_settings: CostSettings,
+                 ga_settings: GASettings, seeds, strategies=None, *,
+                 stacklevel: int = 3) -> Inputs:
+    """Validate a run's inputs on the host, before any compiled work (a ``ValueError``
+    naming the bad value; a warning where an endpoint lies outside the band)."""
+    if not isinstance(terrain, Terrain):
+        raise ValueError(f"terrain must be a jaxpath.Terrain, got {type(terrain).__name__}")
+    if not isinstance(cost_settings, CostSettings):
+        raise ValueError(f"cost_settings must be a CostSettings, got {cost_settings!r}")
+    if not isinstance(ga_settings, GASettings):
+        raise ValueError(f"ga_settings must be a GASettings, got {ga_settings!r}")
+    cs, gs = cost_settings, ga_settings
+    gs.check(cs)
+    seeds = _as_seeds(seeds)
+    if terrain.heights.ndim == 3 and terrain.heights.shape[0] != seeds.size:
+        raise ValueError(f"a batch of {terrain.heights.shape[0]} terrains needs as many "
+                         f"seeds, got {seeds.size}")
+    strat = _as_strategies(strategies, gs.strategy, seeds.size)
+    src = _check_endpoint("source", source, terrain)
+    dst = _check_endpoint("destination", destination, terrain)
+    if float(np.linalg.norm(dst - src)) <= 1e-6 * max(1.0, float(np.abs(src).max())):
+        raise ValueError(f"source={tuple(src.tolist())} and destination coincide: there is "
+                         "no path to plan")
+    _warn_if_outside_band(terrain, src, dst, cs, stacklevel=stacklevel + 1)
+    return Inputs(terrain=terrain, mission=cs.mission(src, dst), seeds=seeds,
+                  strategies=strat, cost_settings=cs, ga_settings=gs)
+
+
+def _batched(f, batching: Batching, args):
+    """``f`` over the leading (run) axis of ``args``: ``lax.map`` keeps every run computed
+    by the same per-run program whatever the batch size, so run i of a batch is
+    bit-identical to run i alone; ``vmap`` vectorises the runs (faster on accelerators;
+    equal within float rounding)."""
+    if batching == "vmap":
+        return jax.vmap(lambda a: f(*a))(args)
+    return jax.lax.map(lambda a: f(*a), args)
+
+
+def _init_runs(keys, problem: Problem, strategies, n_init, threshold, params, *, cfg,
+               batched_terrain: bool, batching: Batching):
+    def one(key, terrain, strategy):
+        return ga.init(key, dataclasses.replace(problem, terrain=terrain), cfg, params,
+                       strategy, n_init, threshold)
+
     if batched_terrain:
-        ev = jax.vmap(evaluate_population, in_axes=(0, 0, 0, None))(
-            terrain, points[:, None], counts[:, None], cs)
-    else:  # one population: a plain call traces in half the time of the vmapped one
-        ev = evaluate_population(terrain, points, counts, cs)
-    cols = [ev.f1, ev.f2, ev.f3, ev.f4, ev.feasible.astype(jnp.float32)]
-    return jnp.stack([c.reshape(-1) for c in cols], -1)
+        return _batched(one, batching, (keys, problem.terrain, strategies))
+    return _batched(lambda k, s: one(k, problem.terrain, s), batching, (keys, strategies))
 
 
-_evaluate_each = Program(_evaluate_runs, options=O1_OPTIONS,
-                         static_argnames=("cs", "batched_terrain"))
+def _scan_runs(state, problem: Problem, params, *, cfg, length: int, batched_terrain: bool,
+               batching: Batching):
+    def one(st, terrain):
+        return ga.run_scan(st, dataclasses.replace(problem, terrain=terrain), cfg, params,
+                           length)
+
+    if batched_terrain:
+        return _batched(one, batching, (state, problem.terrain))
+    return _batched(lambda st: one(st, problem.terrain), batching, (state,))
 
 
-def dense_check(
-    terrain: Terrain, points, counts, settings: CostSettings, samples: int | None = None
-) -> tuple[np.ndarray, int]:
-    """Re-evaluate B paths on a dense curve: ``((B, 5) f1, f2, f3, f4, feasible, samples)``.
+_STATIC = ("cfg", "batched_terrain", "batching")
+_init_batch = jax.jit(_init_runs, static_argnames=_STATIC,
+                      compiler_options=ONCE_OPTIONS or None)
+_scan_batch = jax.jit(_scan_runs, static_argnames=(*_STATIC, "length"), donate_argnums=0,
+                      compiler_options=SCAN_OPTIONS or None)
 
-    ``terrain`` may be a batch of B terrains (path i on terrain i).
+
+# Sharded over a mesh: every device runs the batched program above on its block of runs
+# (shard_map: no collectives, so a run's numbers do not depend on the device count).
+
+
+def _problem_spec(problem: Problem, batched_terrain: bool):
+    t_spec = P(RUNS) if batched_terrain else P()
+    return Problem(terrain=jax.tree.map(lambda _: t_spec, problem.terrain),
+                   mission=jax.tree.map(lambda _: P(), problem.mission),
+                   terms=jax.tree.map(lambda _: P(), problem.terms))
+
+
+def _init_sharded_runs(keys, problem, strategies, n_init, threshold, params, *, cfg,
+                       batched_terrain, batching, mesh):
+    f = functools.partial(_init_runs, cfg=cfg, batched_terrain=batched_terrain,
+                          batching=batching)
+    return _shard_map(f, mesh=mesh,
+                      in_specs=(P(RUNS), _problem_spec(problem, batched_terrain), P(RUNS),
+                                P(), P(), P()),
+                      out_specs=P(RUNS))(keys, problem, strategies, n_init, threshold, params)
+
+
+def _scan_sharded_runs(state, problem, params, *, cfg, length, batched_terrain, batching,
+                       mesh):
+    f = functools.partial(_scan_runs, cfg=cfg, length=length,
+                          batched_terrain=batched_terrain, batching=batching)
+    return _shard_map(f, mesh=mesh,
+                      in_specs=(P(RUNS), _problem_spec(problem, batched_terrain), P()),
+                      out_specs=P(RUNS))(state, problem, params)
+
+
+_init_sharded = jax.jit(_init_sharded_runs, static_argnames=(*_STATIC, "mesh"),
+                        compiler_options=ONCE_OPTIONS or None)
+_scan_sharded = jax.jit(_scan_sharded_runs, static_argnames=(*_STATIC, "length", "mesh"),
+                        donate_argnums=0, compiler_options=SCAN_OPTIONS or None)
+
+
+def _evaluate_runs(terrain, mission, terms, points, counts, *, config, batched_terrain):
+    """Row i of ``points`` ``(B, n_max, 3)`` on terrain i of a batch (or all on one)."""
+    if batched_terrain:
+        ev = jax.vmap(lambda t, p, c: evaluate_population(t, mission, terms, p, c, config))(
+            terrain, points[:, None], counts[:, None])
+        return ev.raw[:, 0], ev.satisfied[:, 0]
+    ev = evaluate_population(terrain, mission, terms, points, counts, config)
+    return ev.raw, ev.satisfied
+
+
+_evaluate_each = jax.jit(_evaluate_runs, static_argnames=("config", "batched_terrain"),
+                         compiler_options=COMPILER_OPTIONS or None)
+
+
+def dense_check(terrain: Terrain, points, counts, settings: CostSettings,
+                samples: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Re-evaluate B paths on a dense curve, in the true band (no margin).
+
+    Returns ``(raw (B, T) terms, satisfied (B, C) per constraint, samples)``. ``terrain``
+    may be a batch of B terrains (path i on terrain i).
     """
     points = np.asarray(points, np.float32)
     counts = np.asarray(counts, np.int32)
     samples = samples or dense_samples(points, counts, _first(terrain), settings.samples)
     dense = settings.replace(samples=samples, margin=0.0)
     check_population(points, counts, dense)
-    out = _evaluate_each(terrain, jnp.asarray(points), jnp.asarray(counts), cs=dense,
-                         batched_terrain=terrain.heights.ndim == 3)
-    return np.asarray(out, np.float64), samples
+    raw, sat = _evaluate_each(terrain, dense.mission(), dense.terms(), jnp.asarray(points),
+                              jnp.asarray(counts), config=dense.config(),
+                              batched_terrain=terrain.heights.ndim == 3)
+    return np.asarray(raw, np.float64), np.asarray(sat), samples
 
 
-def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
-    """Each run's best path that passes the dense re-check.
+def default_batching() -> Batching:
+    """``"vmap"`` on GPUs and TPUs (a wide kernel per generation), ``"map"`` on the CPU
+    (as fast there, and run i alone is bit-identical to run i in a batch)."""
+    return "map" if jax.default_backend() == "cpu" else "vmap"
 
-    The ``candidates`` best-ranked individuals of every run are re-checked on the dense
-    curve and the best-ranked dense-feasible one is chosen (the best-ranked one when none
-    is). Returns ``(index (B,), dense terms (B, 5), dense samples)``.
-    """
-    runs, pop = state.rank.shape
-    k = min(candidates, pop)
-    order = np.argsort(state.rank, axis=1, kind="stable")[:, :k]  # (B, k)
-    rows = np.arange(runs)[:, None]
-    pts = state.points[rows, order].reshape(runs * k, *state.points.shape[2:])
-    cnt = state.counts[rows, order].reshape(runs * k)
-    if terrain.heights.ndim == 3:
-        terrain = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
-    dense, n_dense = dense_check(terrain, pts, cnt, cs)
-    dense = dense.reshape(runs, k, 5)
-    ok = dense[..., 4] > 0
-    pick = np.where(ok.any(axis=1), np.argmax(ok, axis=1), 0)
-    return order[np.arange(runs), pick], dense[np.arange(runs), pick], n_dense
+
+@dataclasses.dataclass(frozen=True)
+class Evolution:
+    """What :func:`evolve` returns: the inputs, the final state and the records (host)."""
+
+    inputs: Inputs
+    state: GAState
+    history: Records
 
 
 def run(
@@ -357,14 +369,15 @@ def run(
     checkpoint: str | Path | None = None,
     resume: str | Path | None = None,
     devices: int | Sequence[jax.Device] | None = None,
+    batching: Batching | None = None,
 ) -> Result:
-    """Run the GA for a batch of seeds as one compiled program (runs mapped with ``lax.map``).
+    """Run the GA for a batch of seeds as one compiled program.
 
     Args:
       terrain: a :class:`Terrain`, or a batch of same-shaped terrains (leaves stacked on a
         leading axis of the batch size, e.g. ``jax.tree.map(lambda *x: jnp.stack(x), *ts)``).
       source, destination: ``(3,)`` world points inside the terrain, above the ground.
-      cost_settings, ga_settings: the settings.
+      cost_settings, ga_settings: the settings (see :mod:`jaxpath.presets`).
       seeds: B integer seeds; run ``i`` equals a run of ``seeds[i]`` alone.
       strategies: one strategy (name or index) for all runs, or one per seed; default
         ``ga_settings.strategy``.
@@ -375,14 +388,15 @@ def run(
       resume: continue from a checkpoint written by a run with the same arguments.
       devices: the devices the runs shard over (see :func:`run_mesh`): ``None`` (default)
         all of this process's devices, a count, or a sequence of ``jax.Device``. With more
-        than one, the seeds (and strategies, and a batch of terrains) are padded with copies
-        of the last run to a multiple of the device count and split over a 1-D mesh (axis
-        ``"runs"``); every device runs its block without communication, the padding is
-        dropped, and the result equals the single-device one. The dense re-check runs on
-        the default device.
+        than one, the runs are padded with copies of the last run to a multiple of the
+        device count and split over a 1-D mesh (axis ``"runs"``); every device runs its
+        block without communication, and the result equals the single-device one.
+      batching: ``"map"`` (``lax.map``: run i alone is bit-identical to run i in a batch)
+        or ``"vmap"`` (vectorised runs, equal within float rounding); default
+        :func:`default_batching` (map on the CPU, vmap on GPUs and TPUs).
 
     Returns:
-      :class:`Result`.
+      :class:`~jaxpath.result.Result`.
 
     Example:
       >>> t = jaxpath.terrain.hill(size=32, seed=1)                       # doctest: +SKIP
@@ -390,57 +404,58 @@ def run(
       ...                 GASettings(generations=50), seeds=range(4))      # doctest: +SKIP
     """
     t0 = time.perf_counter()
-    seeds, strat, state, history = _evolve(
-        terrain, source, destination, cost_settings, ga_settings, seeds,
-        strategies=strategies, chunk=chunk, progress=progress, checkpoint=checkpoint,
-        resume=resume, devices=devices)
-    return _result(terrain, state, history, seeds, strat, cost_settings, ga_settings, t0)
+    inputs = check_inputs(terrain, source, destination, cost_settings, ga_settings, seeds,
+                          strategies)
+    evo = evolve(inputs, chunk=chunk, progress=progress, checkpoint=checkpoint,
+                 resume=resume, devices=devices, batching=batching)
+    return result_of(evo, t0)
 
 
-def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chunk=None,
-            progress=False, checkpoint=None, resume=None, devices=None):
-    """Validate, then run the GA: ``(seeds, strategies, final state, history)`` on the host
-    (unpadded)."""
-    gs.check(cs)
-    seeds = _as_seeds(seeds)
+def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
+           checkpoint: str | Path | None = None, resume: str | Path | None = None,
+           devices=None, batching: Batching | None = None) -> Evolution:
+    """Run the GA on validated :class:`Inputs`: the final state and records on the host."""
+    cs, gs = inputs.cost_settings, inputs.ga_settings
+    seeds, strat, terrain = inputs.seeds, inputs.strategies, inputs.terrain
+    batching = default_batching() if batching is None else batching
+    if batching not in BATCHINGS:
+        raise ValueError(f"batching={batching!r} must be one of {BATCHINGS}")
     batched = terrain.heights.ndim == 3
-    if batched and terrain.heights.shape[0] != seeds.size:
-        raise ValueError(
-            f"a batch of {terrain.heights.shape[0]} terrains needs as many seeds, got {seeds.size}"
-        )
-    strat = _as_strategies(strategies, gs.strategy, seeds.size)
-    src = _check_endpoint("source", source, terrain)
-    dst = _check_endpoint("destination", destination, terrain)
-    _warn_if_outside_band(terrain, src, dst, cs, stacklevel=4)  # the caller of run()
     chunk = gs.generations if chunk is None else int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk={chunk} must be >= 1")
     n = seeds.size
     mesh = run_mesh(devices, n)
-    program = ga.program_settings(gs, cs)  # n_init and threshold travel traced
-
-    from jaxpath import io  # local: io imports this module's Result
+    cfg = Config(cost=cs.config(), ga=gs.config())
+    params = gs.params()
+    problem = Problem(terrain=terrain, mission=inputs.mission, terms=cs.terms())
 
     if mesh is None:  # one device: the plain program
-        size = n
-        # On the default device, as the programs' outputs are: a resumed (host) state then
-        # has the same layout as a chunk's output, and so the same compiled scan.
-        place = on_device = jax.device_put
+        # A map of one run would be inlined by XLA (a loop of one trip), which fuses and
+        # rounds differently; two runs keep run i alone bit-identical to run i in a batch.
+        size = max(n, 2) if batching == "map" else n
+
+        def place(tree):
+            return jax.device_put(pad_runs(tree, size))
+
+        on_device = jax.device_put
         init, scan, on_mesh = _init_batch, _scan_batch, {}
-        runs_sharding = None
     else:  # pad the runs to a multiple of the device count; shard them over the mesh
         size = -(-n // mesh.size) * mesh.size
         runs_sharding = NamedSharding(mesh, P(RUNS))
         replicated = NamedSharding(mesh, P())
 
         def place(tree):
-            return jax.device_put(_pad_runs(tree, size), runs_sharding)
+            return jax.device_put(pad_runs(tree, size), runs_sharding)
 
         def on_device(x):
             return jax.device_put(x, replicated)
 
-        terrain = place(terrain) if batched else on_device(terrain)
         init, scan, on_mesh = _init_sharded, _scan_sharded, {"mesh": mesh}
+    problem = Problem(terrain=place(terrain) if batched else on_device(terrain),
+                      mission=on_device(problem.mission), terms=on_device(problem.terms))
+    params = on_device(params)
+    static = {"cfg": cfg, "batched_terrain": batched, "batching": batching, **on_mesh}
 
     def to_host(tree):
         return jax.tree.map(lambda x: np.asarray(x)[:n], jax.device_get(tree))
@@ -449,29 +464,15 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         state, history = io.load_checkpoint(resume, seeds, strat, cs, gs)
         state = place(state)
     else:
-        keys = place(_seed_keys(_pad_runs(seeds, size)))
-        args = (keys, terrain, on_device(jnp.asarray(src)), on_device(jnp.asarray(dst)),
-                place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
-                on_device(jnp.int32(gs.effective_threshold())))
-        static = {"cs": cs, "gs": program, "batched_terrain": batched, **on_mesh}
-        # The scan compiles in the background while the initial population's program
-        # compiles here. Its state has init's output shapes: read from a kept init, else
-        # traced (the trace that init's compile then reuses), laid out like the keys.
-        kept = init.kept(*args, **static)
-        spec = kept.out_info if kept is not None else jax.tree.map(
-            lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type,
-                                           sharding=runs_sharding or keys.sharding),
-            init.eval_shape(*args, **static))
-        scan.prepare(spec, terrain, cs=cs, gs=program, length=min(chunk, gs.generations),
-                     batched_terrain=batched, **on_mesh)
-        state = init(*args, **static)
+        keys = place(_seed_keys(pad_runs(seeds, size)))
+        state = init(keys, problem, place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
+                     on_device(jnp.int32(gs.effective_threshold())), params, **static)
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
     while done < gs.generations:
         length = min(chunk, gs.generations - done)
-        state, packed = scan(state, terrain, cs=cs, gs=program, length=length,
-                             batched_terrain=batched, **on_mesh)
-        rec = ga.unpack_records(to_host(packed))
+        state, rec = scan(state, problem, params, length=length, **static)
+        rec = to_host(rec)
         history.append(rec)
         done += length
         if checkpoint is not None:
@@ -479,35 +480,70 @@ def _evolve(terrain, source, destination, cs, gs, seeds, *, strategies=None, chu
         if progress:
             best = np.asarray(rec.best_cost[:, -1])
             feas = np.asarray(rec.feasible[:, -1])
-            print(
-                f"generation {done}/{gs.generations}  best cost {best.min():.5f} "
-                f"(median {np.median(best):.5f})  feasible individuals "
-                f"{int(feas.min())}..{int(feas.max())}/{gs.population}",
-                file=sys.stderr, flush=True,
-            )
+            print(f"generation {done}/{gs.generations}  best cost {best.min():.5f} "
+                  f"(median {np.median(best):.5f})  feasible individuals "
+                  f"{int(feas.min())}..{int(feas.max())}/{gs.population}",
+                  file=sys.stderr, flush=True)
     history = jax.tree.map(lambda *h: np.concatenate(h, axis=1), *history)
-    return seeds, strat, to_host(state), history
+    return Evolution(inputs=inputs, state=to_host(state), history=history)
 
 
-def _result(terrain: Terrain, state: GAState, history: Records, seeds: np.ndarray,
-            strat: np.ndarray, cs: CostSettings, gs: GASettings, t0: float) -> Result:
-    """Each run's best (dense-checked) path, as a :class:`Result`."""
-    b, dense, n_dense = _pick_best(terrain, state, cs)
-    rows = np.arange(seeds.size)
-    best_points = state.points[rows, b]
-    best_counts = state.counts[rows, b]
-    best_terms = np.concatenate([state.terms[rows, b], state.cost[rows, b][:, None]], axis=1)
+def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
+    """Each run's best path that passes the dense re-check.
+
+    The ``candidates`` best-ranked individuals of every run are re-checked on the dense
+    curve and the best-ranked dense-feasible one is chosen (the best-ranked one when none
+    is). Returns ``(index (B,), dense raw (B, T), dense satisfied (B, C), samples)``.
+    """
+    runs, pop = state.rank.shape
+    k = min(candidates, pop)
+    order = np.argsort(state.rank, axis=1, kind="stable")[:, :k]  # (B, k)
+    rows = np.arange(runs)[:, None]
+    pts = state.points[rows, order].reshape(runs * k, *state.points.shape[2:])
+    cnt = state.counts[rows, order].reshape(runs * k)
+    if terrain.heights.ndim == 3:
+        terrain = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
+    raw, sat, n_dense = dense_check(terrain, pts, cnt, cs)
+    raw, sat = raw.reshape(runs, k, -1), sat.reshape(runs, k, -1)
+    ok = sat.all(axis=-1)
+    pick = np.where(ok.any(axis=1), np.argmax(ok, axis=1), 0)
+    r = np.arange(runs)
+    return order[r, pick], raw[r, pick], sat[r, pick], n_dense
+
+
+def result_of(evo: Evolution, t0: float | None = None) -> Result:
+    """Each run's best (dense-checked) path, as a :class:`~jaxpath.result.Result`;
+    ``t0``: the ``time.perf_counter()`` the run started at (for ``wall_s``)."""
+    inputs, state = evo.inputs, evo.state
+    cs = inputs.cost_settings
+    b, dense, dense_sat, n_dense = _pick_best(inputs.terrain, state, cs)
+    rows = np.arange(inputs.seeds.size)
+    terms = cs.terms()
+    scaled = state.scaled[rows, b]
+    if cs.normalisation == "population":  # over the final population, as the GA ranked
+        lo, hi = state.raw.min(axis=1), state.raw.max(axis=1)
+        span = hi - lo
+        normalised = np.where(span > 0, (state.raw[rows, b] - lo) / np.where(span > 0, span, 1),
+                              0.0)
+    else:
+        normalised = scaled
     return Result(
-        best_points=best_points,
-        best_counts=best_counts,
-        best_terms=best_terms.astype(np.float64),
-        history=history,
+        term_names=tuple(t.name for t in terms),
+        constraint_names=tuple(t.name for t in terms if t.constraint),
+        best_points=state.points[rows, b],
+        best_counts=state.counts[rows, b],
+        best_terms=state.raw[rows, b].astype(np.float64),
+        best_normalised=np.asarray(normalised, np.float64),
+        best_cost=state.cost[rows, b].astype(np.float64),
+        best_satisfied=state.satisfied[rows, b],
+        history=evo.history,
         final=state,
         dense=dense,
+        dense_satisfied=dense_sat,
         dense_samples=n_dense,
-        seeds=seeds,
-        strategies=strat,
+        seeds=inputs.seeds,
+        strategies=inputs.strategies,
         cost_settings=cs,
-        ga_settings=gs,
-        wall_s=time.perf_counter() - t0,
+        ga_settings=inputs.ga_settings,
+        wall_s=0.0 if t0 is None else time.perf_counter() - t0,
     )

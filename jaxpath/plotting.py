@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from jaxpath import spline
-from jaxpath.cost import CostSettings
+from jaxpath.costs import PAPER_TERMS, CostSettings
 from jaxpath.ga import GASettings, Records
 from jaxpath.io import write_atomic
 from jaxpath.terrain import Terrain
@@ -418,8 +418,17 @@ def plot_convergence(
     return fig
 
 
+PAPER_NAMES = tuple(name for name, _ in PAPER_TERMS)
+PAPER_CONSTRAINTS = PAPER_NAMES[:3]
+_LABELS = {"collision": "collision (samples)", "clearance": "clearance band",
+           "turning": "turning angle"}
+_COLOURS = ("#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#bcbd22")
+_STYLES = ("-", "--", ":", "-.")
+
+
 def plot_best_length(history: Records, *, ax: Axes | None = None, run: int | None = None,
-                     title: str | None = None, label: str | None = None) -> Figure:
+                     title: str | None = None, label: str | None = None,
+                     names: tuple[str, ...] = PAPER_NAMES) -> Figure:
     """The best path's raw length f4 per generation (an absolute companion of
     :func:`plot_convergence`: it does not depend on the normalisation).
 
@@ -429,6 +438,7 @@ def plot_best_length(history: Records, *, ax: Axes | None = None, run: int | Non
       run: one run's index, or ``None`` for the median over runs (10-90 percentile band).
       title: axes title.
       label: legend label (default "length of the best path").
+      names: the history's term names (``Result.term_names``); one must be ``"length"``.
 
     Returns:
       The Figure.
@@ -436,7 +446,9 @@ def plot_best_length(history: Records, *, ax: Axes | None = None, run: int | Non
     hist = _history(history)
     fig, ax = _axes(ax)
     B, G = hist["best_cost"].shape
-    length = _pick_run(hist["best_terms"][..., 3], run)
+    if "length" not in names:
+        raise ValueError(f"no length term among {names}")
+    length = _pick_run(hist["best_terms"][..., names.index("length")], run)
     colour = f"C{len(ax.get_legend_handles_labels()[0]) + 2}" if label else "#8c564b"
     _band(ax, np.arange(1, G + 1), length, colour, label or "length f4 of the best path")
     ax.set_xlim(1, max(G, 2))
@@ -450,8 +462,9 @@ def plot_best_length(history: Records, *, ax: Axes | None = None, run: int | Non
 
 
 def plot_penalties(history: Records, *, ax: Axes | None = None, run: int = 0,
-                   title: str | None = None) -> Figure:
-    """The best path's raw hard-constraint terms f1, f2, f3 per generation (paper fig. 5).
+                   title: str | None = None, names: tuple[str, ...] = PAPER_NAMES,
+                   constraints: tuple[str, ...] = PAPER_CONSTRAINTS) -> Figure:
+    """The best path's raw hard-constraint terms per generation (paper fig. 5: f1, f2, f3).
 
     f1 is a count of colliding samples; f2 (clearance band) and f3 (curvature) are sums of
     per-sample relative violations. The y-axis is symmetric-log so that exact zeros (the
@@ -462,23 +475,23 @@ def plot_penalties(history: Records, *, ax: Axes | None = None, run: int = 0,
       ax: axes to draw on; default a new figure.
       run: the run to plot (the best path of one run; a median would mix paths).
       title: axes title.
+      names, constraints: the term names and the hard constraints' names
+        (``Result.term_names``, ``Result.constraint_names``; default the paper's).
 
     Returns:
       The Figure.
     """
     hist = _history(history)
-    terms = _pick_run(hist["best_terms"], run)[0]
+    terms = _pick_run(hist["best_terms"], run)[0][:, [names.index(c) for c in constraints]]
     fig, ax = _axes(ax)
     g = np.arange(1, terms.shape[0] + 1)
-    names = ("f1: collisions (samples)", "f2: clearance band", "f3: curvature")
-    for j, (name, colour) in enumerate(zip(names, ("#d62728", "#2ca02c", "#9467bd"),
-                                           strict=True)):
+    for j, name in enumerate(constraints):
         zero = " (0 throughout)" if not np.any(terms[:, j]) else ""
-        ax.plot(g, terms[:, j], color=colour, lw=(2.4, 1.6, 1.6)[j], label=name + zero,
-                ls=("-", "--", ":")[j])
+        ax.plot(g, terms[:, j], color=_COLOURS[j % 6], lw=2.4 if j == 0 else 1.6,
+                label=_LABELS.get(name, name) + zero, ls=_STYLES[j % 4])
     linthresh = 1e-2
     ax.set_yscale("symlog", linthresh=linthresh)
-    top = max(float(terms[:, :3].max()), 1.0)
+    top = max(float(terms.max()), 1.0)
     ax.set_ylim(-0.25 * linthresh, top * 2.0)
     ax.set_xlim(1, max(terms.shape[0], 2))
     ax.set_xlabel("generation")
@@ -491,8 +504,9 @@ def plot_penalties(history: Records, *, ax: Axes | None = None, run: int = 0,
 
 
 def plot_feasibility(history: Records, population: int | GASettings, *, ax: Axes | None = None,
-                     run: int | None = None, title: str | None = None) -> Figure:
-    """Individuals satisfying each hard constraint, and all three, per generation (fig. 6).
+                     run: int | None = None, title: str | None = None,
+                     constraints: tuple[str, ...] = PAPER_CONSTRAINTS) -> Figure:
+    """Individuals satisfying each hard constraint, and all of them, per generation (fig. 6).
 
     Args:
       history: :class:`~jaxpath.ga.Records`.
@@ -501,6 +515,7 @@ def plot_feasibility(history: Records, population: int | GASettings, *, ax: Axes
       ax: axes to draw on; default a new figure.
       run: one run's index, or ``None`` for the median over runs (10-90 percentile band).
       title: axes title.
+      constraints: the hard constraints' names (``Result.constraint_names``).
 
     Returns:
       The Figure.
@@ -514,12 +529,11 @@ def plot_feasibility(history: Records, population: int | GASettings, *, ax: Axes
     fig, ax = _axes(ax)
     g = np.arange(1, sat.shape[1] + 1)
     ax.axhline(pop, color="0.75", lw=0.8, zorder=0)
-    names = ("f1 = 0 (no collision)", "f2 = 0 (inside the band)", "f3 = 0 (curvature)")
-    for j, (name, colour) in enumerate(zip(names, ("#d62728", "#2ca02c", "#9467bd"),
-                                           strict=True)):
-        _band(ax, g, sat[:, :, j], colour, f"{name}: {_final(sat[:, :, j])}",
-              lw=1.6, ls=("-", "--", ":")[j])
-    _band(ax, g, feas, "k", f"all three (feasible): {_final(feas)}", lw=2.4)
+    for j, name in enumerate(constraints):
+        _band(ax, g, sat[:, :, j], _COLOURS[j % 6],
+              f"{_LABELS.get(name, name)} met: {_final(sat[:, :, j])}", lw=1.6,
+              ls=_STYLES[j % 4])
+    _band(ax, g, feas, "k", f"all of them (feasible): {_final(feas)}", lw=2.4)
     ax.set_ylim(-0.03 * pop, pop * 1.05)
     ax.set_xlim(1, max(sat.shape[1], 2))
     ax.set_xlabel("generation")

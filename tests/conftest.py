@@ -3,23 +3,16 @@
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
-from pathlib import Path
 
-import pytest
-
-from jaxpath import compiler
-
-# The command line turns on JAX's persistent compilation cache (jaxpath.compiler.use_cache);
-# keep the tests' cache out of the user's ~/.cache, in one reused folder.
-os.environ.setdefault("JAXPATH_CACHE_DIR",
-                      str(Path(tempfile.gettempdir()) / "jaxpath-test-cache"))
+# The command line turns on JAX's persistent compilation cache (jaxpath.backend.use_cache).
+# The tests' cache is a folder of this session's own, private (mkdtemp makes it 0700) and
+# unpredictable, never the user's ~/.cache nor a fixed path; commands run in subprocesses
+# inherit it.
+_CACHE = tempfile.mkdtemp(prefix="jaxpath-test-cache-")
+os.environ["JAXPATH_CACHE_DIR"] = _CACHE
 
 
-@pytest.fixture(autouse=True)
-def _no_program_store():
-    """Every test starts with jaxpath's program store off (tests count traces, and a
-    stored program is loaded untraced); a test, or a command it runs, may turn it on."""
-    compiler.use_store(None)
-    yield
-    compiler.use_store(None)
+def pytest_unconfigure(config):
+    shutil.rmtree(_CACHE, ignore_errors=True)

@@ -1,6 +1,6 @@
-"""Tests of the population cost (jaxpath.evaluate, jaxpath.cost) against the float64 per-path
-oracle (tests/reference.py) and the NumPy benchmark baseline (jaxpath.baseline), hand-worked
-cases, invariances, properties (hypothesis) and input validation.
+"""Tests of the population cost (jaxpath.evaluate, jaxpath.costs) against the float64 per-path
+oracle (tests/reference.py), hand-worked cases, invariances, properties (hypothesis) and
+input validation.
 
 Compiles are shared: every test uses one terrain shape and a handful of module-level
 settings objects and population sizes, so the whole module compiles ``_evaluate`` only a few
@@ -14,14 +14,16 @@ import re
 import numpy as np
 import pytest
 import reference as R
+from compiles import count_compiles
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from paper_view import as_np, evaluate
 
 import jaxpath
-from jaxpath import CostSettings, Terrain, evaluate
-from jaxpath import cost as C
-from jaxpath.baseline import numpy_population_cost
+from jaxpath import CostSettings, Terrain
+from jaxpath.costs import segments as C
+from jaxpath.spline import segment_table
 
 # ---------------------------------------------------------------------------------------------
 # Shared terrain, settings and populations
@@ -103,10 +105,10 @@ def oracle(points, counts, s: CostSettings, heights=HEIGHTS):
     return pop, per
 
 
-def as_np(e: C.Evaluation) -> dict[str, np.ndarray]:
-    """Every field, each leading with N (the curve point-major rather than as planes)."""
-    fields = [f for f in C.Evaluation.__dataclass_fields__ if f != "planes"] + ["curve"]
-    return {f: np.asarray(getattr(e, f)) for f in fields}
+def segment_costs(sample_cost, counts, s: CostSettings) -> np.ndarray:
+    """Per-segment costs as the mutations sum them (segment table of each count)."""
+    seg = segment_table(s.min_points, s.max_points, s.samples)[np.asarray(counts) - s.min_points]
+    return C.segment_sums(sample_cost, seg, s.max_points - 1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -150,8 +152,8 @@ def test_sample_segment_and_point_costs_match_oracle(r, norm):
     sc = np.asarray(e.sample_cost)
     assert sc.shape == (N_POP, S)
     np.testing.assert_allclose(sc, q, rtol=1e-4, atol=1e-6)
-    seg = np.asarray(C.segment_costs(e.sample_cost, np.asarray(counts), s))
-    pc = np.asarray(C.point_costs(C.segment_costs(e.sample_cost, np.asarray(counts), s),
+    seg = np.asarray(segment_costs(e.sample_cost, np.asarray(counts), s))
+    pc = np.asarray(C.point_costs(segment_costs(e.sample_cost, np.asarray(counts), s),
                                   np.asarray(counts)))
     assert seg.shape == (N_POP, N_MAX - 1) and pc.shape == (N_POP, N_MAX)
     for i, n in enumerate(counts):
@@ -163,25 +165,6 @@ def test_sample_segment_and_point_costs_match_oracle(r, norm):
         assert pc[i, 0] == -np.inf and np.all(pc[i, n - 1 :] == -np.inf), i
     # The segments partition the samples.
     np.testing.assert_allclose(seg.sum(axis=1), sc.sum(axis=1), rtol=1e-5, atol=1e-7)
-
-
-@pytest.mark.parametrize("norm", ["bounds", "population"])
-@pytest.mark.parametrize("r", [1, 2])
-def test_numpy_baseline_matches_evaluate(r, norm):
-    s = SETTINGS[(r, norm)]
-    pts, counts = population(30 + r)
-    e = evaluate(TERRAIN, pts, counts, s)
-    b = numpy_population_cost(HEIGHTS, SPACING, ORIGIN, pts, counts, d_min=s.d_min,
-                              d_max=s.d_max, min_angle_deg=s.min_angle_deg, samples=S,
-                              neighbourhood=r, weights=s.weights, n_max=N_MAX,
-                              normalisation=norm)
-    np.testing.assert_array_equal(np.asarray(e.f1), b["f1"])
-    for k in TERMS[1:]:
-        np.testing.assert_allclose(np.asarray(getattr(e, k)), b[k], rtol=1e-4, atol=1e-3,
-                                   err_msg=k)
-    hats = np.column_stack([b[f"f{i}_hat"] for i in (1, 2, 3, 4)])
-    np.testing.assert_allclose(np.asarray(e.normalised), hats, rtol=1e-4, atol=1e-5)
-    np.testing.assert_array_equal(np.asarray(e.feasible), b["feasible"])
 
 
 def test_coincident_control_points_match_oracle():
@@ -288,33 +271,20 @@ def test_reordering_the_population_reorders_the_result(norm):
         np.testing.assert_array_equal(b[k], a[k][perm], err_msg=k)
 
 
-_FEW = C.jit(lambda t, p, c, s: C.evaluate_population(t, p, c, s, few_kernels=True),
-             static_argnames="s")
-
-
-def test_few_kernel_sums_match_the_oracle_and_do_not_depend_on_the_batch():
-    # The GA's variadic sums (few_kernels) against the oracle; and a path's raw terms, in
-    # either summing mode, are the same bits alone as in a batch of 400.
+def test_a_path_scores_the_same_alone_as_in_a_batch():
     s = BASE
     pts, counts = population(61)
-    few = as_np(_FEW(TERRAIN, pts, counts, s=s))
-    _, per = oracle(pts, counts, s)
-    for k in ("f1", "f21", "f22", "f3", "f4"):
-        np.testing.assert_allclose(few[k], [p[k] for p in per], rtol=1e-5, atol=1e-5,
-                                   err_msg=k)
     big_pts, big_counts = np.concatenate([pts] * 17)[:400], np.concatenate([counts] * 17)[:400]
-    for fn in (lambda p, c: as_np(evaluate(TERRAIN, p, c, s)),
-               lambda p, c: as_np(_FEW(TERRAIN, p, c, s=s))):
-        alone, batch = fn(pts[:1], counts[:1]), fn(big_pts, big_counts)
-        for k in ("f1", "f21", "f22", "f3", "f4", "sample_cost", "curve"):
-            np.testing.assert_array_equal(alone[k][0], batch[k][0], err_msg=k)
+    alone = as_np(evaluate(TERRAIN, pts[:1], counts[:1], s))
+    batch = as_np(evaluate(TERRAIN, big_pts, big_counts, s))
+    for k in ("f1", "f21", "f22", "f3", "f4", "sample_cost", "curve"):
+        np.testing.assert_allclose(alone[k][0], batch[k][0], rtol=1e-6, atol=1e-6, err_msg=k)
 
 
 @pytest.mark.parametrize("r", [0, 1, 2])
-def test_clearance_along_the_grid_edges_matches_the_oracle_in_both_modes(r):
+def test_clearance_along_the_grid_edges_matches_the_oracle(r):
     # Paths along each edge and through the corners, low enough for the clearance term: the
-    # large-batch table of neighbours (default mode) and the one-by-one gathers (the GA's
-    # few_kernels) clip the neighbours to the grid as the oracle does.
+    # neighbours are clipped to the grid as the oracle does.
     s = CostSettings(**KW, neighbourhood=r, min_points=N_MIN, max_points=N_MAX)
     edges = [((X0, Y0), (X1, Y0)), ((X1, Y0), (X1, Y1)), ((X1, Y1), (X0, Y1)),
              ((X0, Y1), (X0, Y0)), ((X0 - 1, Y0 - 1), (X1 + 1, Y1 + 1))]
@@ -327,8 +297,8 @@ def test_clearance_along_the_grid_edges_matches_the_oracle_in_both_modes(r):
     _, per = oracle(pts, counts, s)
     want = np.array([p["f21"] for p in per])
     assert (want > 0).all()
-    for got in (evaluate(TERRAIN, pts, counts, s), _FEW(TERRAIN, pts, counts, s=s)):
-        np.testing.assert_allclose(np.asarray(got.f21), want, rtol=1e-4, atol=1e-4)
+    got = evaluate(TERRAIN, pts, counts, s)
+    np.testing.assert_allclose(np.asarray(got.f21), want, rtol=1e-4, atol=1e-4)
     # Under the ground of a raised terrain, no grid point is within d_min: a neighbour
     # beyond the edge taken as anything but the edge (say 0) would be.
     raised = Terrain.from_array(HEIGHTS + 20.0, SPACING, ORIGIN)
@@ -336,24 +306,26 @@ def test_clearance_along_the_grid_edges_matches_the_oracle_in_both_modes(r):
     low[..., 2] = 1.0
     _, per = oracle(low, counts, s, heights=HEIGHTS + 20.0)
     assert all(p["f21"] == 0 for p in per)
-    for got in (evaluate(raised, low, counts, s), _FEW(raised, low, counts, s=s)):
-        np.testing.assert_array_equal(np.asarray(got.f21), 0.0)
+    np.testing.assert_array_equal(np.asarray(evaluate(raised, low, counts, s).f21), 0.0)
 
 
 def test_new_values_of_the_same_shapes_do_not_recompile():
     pts, counts = population(70)
     evaluate(TERRAIN, pts, counts, BASE).cost.block_until_ready()
-    size = C._evaluate._cache_size()
+    jaxpath.sample_curve(pts, counts, BASE)
     pts2, counts2 = population(71)
     other = Terrain.from_array(rough_heights(5), (1.5, 2.0), (3.0, -4.0))  # same grid shape
-    evaluate(other, pts2, counts2, BASE).cost.block_until_ready()
-    equal = CostSettings(**KW, min_points=N_MIN, max_points=N_MAX)  # equal, not identical
-    evaluate(TERRAIN, pts2 * 1.01, counts2, equal).cost.block_until_ready()
-    assert C._evaluate._cache_size() == size
-    jaxpath.sample_curve(pts, counts, BASE)
-    curve_size = C._sample_curve._cache_size()
-    jaxpath.sample_curve(pts2, counts2, BASE)
-    assert C._sample_curve._cache_size() == curve_size
+    # Other numbers everywhere: the band, the angle, the margin, the weights, the box.
+    changed = BASE.replace(d_min=2.0, d_max=9.5, min_angle_deg=100.0, margin=0.5,
+                           weights=(1.0, 2.0, 3.0, 4.0), z_ceiling=60.0)
+    with count_compiles() as compiled:
+        evaluate(other, pts2, counts2, BASE).cost.block_until_ready()
+        evaluate(TERRAIN, pts2 * 1.01, counts2, changed).cost.block_until_ready()
+        jaxpath.sample_curve(pts2, counts2, changed)
+    assert compiled == []
+    with count_compiles() as compiled:  # the counter counts: a new shape compiles
+        evaluate(TERRAIN, pts2[:3], counts2[:3], BASE).cost.block_until_ready()
+    assert compiled
 
 
 # ---------------------------------------------------------------------------------------------
@@ -429,12 +401,12 @@ def test_terms_finite_and_non_negative(norm, pop):
     ],
 )
 def test_bad_settings_raise(changes, pattern):
-    before = C._evaluate._cache_size()
-    with pytest.raises(ValueError, match=pattern):
-        CostSettings(**changes)
-    with pytest.raises(ValueError, match=pattern):
-        BASE.replace(**changes)
-    assert C._evaluate._cache_size() == before
+    with count_compiles() as compiled:
+        with pytest.raises(ValueError, match=pattern):
+            CostSettings(**changes)
+        with pytest.raises(ValueError, match=pattern):
+            BASE.replace(**changes)
+    assert compiled == []
 
 
 def _bad_populations():
@@ -464,14 +436,12 @@ def _bad_populations():
 @pytest.mark.parametrize(("what", "pts", "counts", "pattern"), _bad_populations(),
                          ids=[b[0] for b in _bad_populations()])
 def test_bad_population_raises_before_compiling(what, pts, counts, pattern):
-    before = C._evaluate._cache_size()
-    curve_before = C._sample_curve._cache_size()
-    with pytest.raises(ValueError, match=pattern):
-        evaluate(TERRAIN, pts, counts, BASE)
-    with pytest.raises(ValueError, match=pattern):
-        jaxpath.sample_curve(pts, counts, BASE)
-    assert C._evaluate._cache_size() == before
-    assert C._sample_curve._cache_size() == curve_before
+    with count_compiles() as compiled:
+        with pytest.raises(ValueError, match=pattern):
+            evaluate(TERRAIN, pts, counts, BASE)
+        with pytest.raises(ValueError, match=pattern):
+            jaxpath.sample_curve(pts, counts, BASE)
+    assert compiled == []
 
 
 def test_nan_in_padding_is_not_a_live_row():

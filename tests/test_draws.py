@@ -1,5 +1,5 @@
-"""jaxpath.ga.draws and uniforms: a generation's uniforms from counter-based threefry, checked
-against threefry2x32 called by hand, for shape, range, independence and distribution."""
+"""jaxpath.ga.draws and uniforms: generation g's uniforms come from ``fold_in(key, g)``, checked
+for their layout, independence of the block they are drawn in, range and distribution."""
 
 from __future__ import annotations
 
@@ -7,14 +7,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from jax.extend.random import threefry_2x32
 
-from jaxpath import ga, operators
+from jaxpath import operators
 from jaxpath.ga import GASettings, draws, uniforms
 
 # Jitted once per settings and shape: op-by-op dispatch would compile each primitive.
-_draws = jax.jit(draws, static_argnums=2)
-_uniforms = jax.jit(uniforms, static_argnums=2)
+_draws_jit = jax.jit(draws, static_argnums=2)
+_uniforms_jit = jax.jit(uniforms, static_argnums=2)
+
+
+def _draws(key, generations, gs):
+    return _draws_jit(key, generations, gs.config())
+
+
+def _uniforms(key, generation, gs):
+    return _uniforms_jit(key, generation, gs.config())
 
 SETTINGS = [GASettings(), GASettings(offspring_pairs=3, tournament=2),
             GASettings(offspring_pairs=3, tournament=5), GASettings(tournament=2)]
@@ -34,27 +41,9 @@ def _flat(u_pair, u_child):
 
 
 def _reference(seed, generation, n):
-    """The first ``n`` uniforms of ``generation``, by hand: uniform i is word i % 2 of the
-    threefry2x32 block of counter (generation, i // 2); its 23 high bits are the mantissa
-    of a float in [1, 2), less 1."""
-    key = jax.random.PRNGKey(seed)
-    bits = np.empty(n, np.uint32)
-    for c in range((n + 1) // 2):
-        block = np.asarray(threefry_2x32(key, np.array([generation, c], np.uint32)))
-        assert block.shape == (2,) and block.dtype == np.uint32
-        bits[2 * c : 2 * c + 2] = block[: min(2, n - 2 * c)]
-    return ((bits >> np.uint32(9)) | np.uint32(0x3F800000)).view(np.float32) - np.float32(1)
-
-
-def test_threefry_2x32_known_answer():
-    # Random123's known-answer vector (as in JAX's own tests): the reference's building block
-    # is the real threefry2x32 with 20 rounds, word 0 from the first half of the count.
-    key = np.array([0x13198A2E, 0x03707344], np.uint32)
-    out = np.asarray(threefry_2x32(key, np.array([0x243F6A88, 0x85A308D3], np.uint32)))
-    assert out.tolist() == [0xC4923A9C, 0x483DF7A0]
-    # jaxpath's own block function, written out elementwise, gives the same words.
-    ours = ga._threefry2x32(jnp.asarray(key), jnp.uint32(0x243F6A88), jnp.uint32(0x85A308D3))
-    assert [int(w) for w in ours] == [0xC4923A9C, 0x483DF7A0]
+    """The first ``n`` uniforms of ``generation``: the documented stream, one eager call."""
+    key = jax.random.fold_in(jax.random.PRNGKey(seed), generation)
+    return np.asarray(jax.random.uniform(key, (n,)))
 
 
 @pytest.mark.parametrize("gs", SETTINGS, ids=lambda g: f"pairs{g.offspring_pairs}k{g.tournament}")
@@ -74,9 +63,9 @@ def test_shapes_dtypes_and_range(gs):
 def test_a_generation_depends_only_on_key_and_index():
     gs = GASettings(offspring_pairs=3, tournament=2)
     key = jax.random.PRNGKey(11)
-    many = draws(key, jnp.array([4, 7, 9]), gs)  # eager
-    alone = draws(key, jnp.array([7]), gs)
-    single = uniforms(key, jnp.int32(7), gs)
+    many = draws(key, jnp.array([4, 7, 9]), gs.config())  # eager
+    alone = draws(key, jnp.array([7]), gs.config())
+    single = uniforms(key, jnp.int32(7), gs.config())
     jitted = _draws(key, jnp.array([9, 7]), gs)
     single_jitted = _uniforms(key, 7, gs)
     for m, a, s, j, sj in zip(many, alone, single, jitted, single_jitted, strict=True):
@@ -107,7 +96,7 @@ def test_keys_and_generations_give_different_numbers():
 
 
 @pytest.mark.parametrize("seed, generations", [(0, (0, 1, 5)), (123, (2, 100_000))])
-def test_bits_match_threefry_by_hand(seed, generations):
+def test_draws_are_the_documented_stream(seed, generations):
     gs = GASettings(offspring_pairs=1, tournament=2)  # 6 + 28 = 34 uniforms: 17 blocks
     n = sum(_n_uniforms(gs))
     got = _flat(*_draws(jax.random.PRNGKey(seed), jnp.array(generations), gs))
@@ -116,7 +105,7 @@ def test_bits_match_threefry_by_hand(seed, generations):
         np.testing.assert_array_equal(row, _reference(seed, g, n))
 
 
-def test_bits_match_threefry_by_hand_with_several_pairs():
+def test_the_stream_is_laid_out_pair_by_pair_then_child_by_child():
     gs = GASettings(offspring_pairs=3, tournament=5)
     pair, child = _n_uniforms(gs)
     u_pair, u_child = _uniforms(jax.random.PRNGKey(42), jnp.int32(3), gs)
@@ -143,16 +132,6 @@ def test_uniforms_look_uniform_over_many_generations():
     assert np.all(np.abs(np.diag(corr, 1)) < 0.12), np.diag(corr, 1)
     # Consecutive generations are uncorrelated too.
     assert abs(np.corrcoef(u[1:].ravel(), u[:-1].ravel())[0, 1]) < 0.02
-
-
-def test_typed_keys_draw_as_their_raw_words_and_other_prngs_are_refused():
-    gs = GASettings()
-    raw = _draws(jax.random.PRNGKey(3), jnp.arange(4), gs)
-    typed = _draws(jax.random.key(3), jnp.arange(4), gs)
-    for a, b in zip(raw, typed, strict=True):
-        np.testing.assert_array_equal(a, b)
-    with pytest.raises(ValueError, match="two uint32 words"):
-        draws(jax.random.key(3, impl="rbg"), jnp.arange(4), gs)
 
 
 def test_seed_keys_are_jax_prng_keys_and_large_seeds_are_refused():

@@ -9,10 +9,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compiles import count_compiles
 
 import jaxpath
 from jaxpath import ga, io, planner
-from jaxpath.cost import CostSettings
+from jaxpath.costs import CostSettings
 from jaxpath.ga import GASettings
 
 TERRAIN = jaxpath.terrain.hill(size=32, iterations=20, min_radius=3, max_radius=10,
@@ -29,6 +30,24 @@ SEEDS = [0, 1, 2, 3]
 @pytest.fixture(scope="module")
 def batch() -> jaxpath.Result:
     return jaxpath.run(TERRAIN, SRC, DST, CS, GS, SEEDS)
+
+
+def _problem(cs: CostSettings = CS) -> ga.Problem:
+    return ga.Problem(terrain=TERRAIN, mission=cs.mission(SRC, DST), terms=cs.terms())
+
+
+def _cfg(gs: GASettings, cs: CostSettings = CS) -> ga.Config:
+    return ga.Config(cost=cs.config(), ga=gs.config())
+
+
+def _init(seeds, gs: GASettings, n_init: int | None = None, threshold: int | None = None):
+    """The planner's compiled initial populations of ``seeds`` (strategy 0)."""
+    n = gs.n_init if n_init is None else n_init
+    return planner._init_batch(
+        jax.vmap(jax.random.PRNGKey)(jnp.asarray(seeds)), _problem(),
+        jnp.zeros(len(seeds), jnp.int32), jnp.int32(n),
+        jnp.int32(n if threshold is None else threshold), gs.params(), cfg=_cfg(gs),
+        batched_terrain=False, batching="map")
 
 
 def test_elitism_best_cost_never_increases():
@@ -52,7 +71,7 @@ def test_feasible_first_never_loses_a_feasible_best(batch):
 
 def test_records_are_consistent_with_the_final_population(batch):
     h = batch.history
-    flags = batch.final.feasible
+    flags = batch.final.satisfied
     np.testing.assert_array_equal(h.satisfied[:, -1], flags.sum(axis=1))
     np.testing.assert_array_equal(h.feasible[:, -1], flags.all(axis=2).sum(axis=1))
     assert ((h.best_count >= CS.min_points) & (h.best_count <= CS.max_points)).all()
@@ -70,13 +89,9 @@ def test_ga_finds_feasible_paths_and_beats_random_search(batch):
     # against random search with the same number of evaluations: initial populations that
     # large. Per-seed pairs are noisy on this small terrain; medians are not.
     more = jaxpath.run(TERRAIN, SRC, DST, CS, GS, [s + len(SEEDS) for s in SEEDS])
-    ga_best = np.concatenate([batch.best_terms[:, 4], more.best_terms[:, 4]])
+    ga_best = np.concatenate([batch.best_cost, more.best_cost])
     evals = GS.population + 2 * 2 * GS.offspring_pairs * GS.generations
-    keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(100, 100 + ga_best.size))
-    rs = dataclasses.replace(GS, population=evals)
-    init = jax.jit(jax.vmap(ga.init, in_axes=(0, None, None, None, None, None)),
-                   static_argnums=(4, 5))
-    state = init(keys, TERRAIN, jnp.asarray(SRC), jnp.asarray(DST), CS, rs)
+    state = _init(np.arange(100, 100 + ga_best.size), dataclasses.replace(GS, population=evals))
     random_best = np.asarray(state.cost).min(axis=1)
     assert np.median(ga_best) < np.median(random_best)
 
@@ -105,32 +120,59 @@ def test_draw_blocks_and_rescore_blocks_do_not_change_a_run(monkeypatch):
     def final(rescore: int, draw: int):
         monkeypatch.setattr(ga, "RESCORE_BLOCK", rescore)
         monkeypatch.setattr(ga, "DRAW_BLOCK", draw)
-        f = jax.jit(lambda k: ga.run_scan(ga.init(k, TERRAIN, jnp.asarray(SRC),
-                                                  jnp.asarray(DST), CS, gs),
-                                          TERRAIN, CS, gs, gs.generations))
-        return f(key)
+        cfg = _cfg(gs)
+        f = jax.jit(lambda k, prob, par: ga.run_scan(
+            ga.init(k, prob, cfg, par, 0, gs.n_init, gs.n_init), prob, cfg, par,
+            gs.generations))
+        return f(key, _problem(), gs.params())
 
     per_gen = 12 * (2 * gs.tournament + 2) + 24 * (2 + ga.ops.MUTATION_UNIFORMS)
     one = final(1000, 1 << 20)
     blocked = final(8, 3 * per_gen)
-    assert gs.mutation_capacity() == 24
+    assert gs.config().capacity == 24
     for a, b in zip(jax.tree.leaves(one), jax.tree.leaves(blocked), strict=True):
         np.testing.assert_array_equal(a, b)
 
 
 def test_second_run_with_same_shapes_does_not_recompile(batch):
-    before = planner._scan_batch.traces, planner._init_batch.traces
-    jaxpath.run(TERRAIN, SRC, DST, CS, GS, [10, 11, 12, 13])
-    assert (planner._scan_batch.traces, planner._init_batch.traces) == before
+    with count_compiles() as compiled:
+        jaxpath.run(TERRAIN, SRC, DST, CS, GS, [10, 11, 12, 13])
+    assert compiled == []
 
 
-def test_the_scan_compiled_beside_init_is_the_one_the_run_uses():
-    programs = (planner._scan_batch, planner._init_batch)
-    before = [(p.traces, len(p)) for p in programs]
-    jaxpath.run(TERRAIN, SRC, DST, CS, GS.replace(population=24), SEEDS)  # new shapes
-    # One trace and one kept program each: the state's predicted layout matched the real.
-    assert [(p.traces, len(p)) for p in programs] == [(t + 1, n + 1) for t, n in before]
-    assert not planner._scan_batch._pending
+def test_changing_weights_band_angle_margin_and_rates_compiles_nothing(batch):
+    # Every traced number at once, against the batch's program: nothing compiles again.
+    cs = CS.replace(weights=(2.0, 1.0, 0.5, 3.0), d_min=1.5, d_max=14.0, min_angle_deg=100.0,
+                    margin=0.5, z_ceiling=80.0)
+    gs = GS.replace(crossover_rate=0.6, mutation_rate=0.2, update_step=0.2, update_noise=0.1,
+                    smooth_rate=0.3, anneal_final=0.5)
+    with count_compiles() as compiled:
+        r = jaxpath.run(TERRAIN, SRC, DST, cs, gs, SEEDS)
+    assert compiled == []
+    assert not np.array_equal(r.final.points, batch.final.points)  # the numbers took effect
+    # A new shape does compile (the counter counts).
+    with count_compiles() as compiled:
+        jaxpath.run(TERRAIN, SRC, DST, CS, GS.replace(population=24, generations=2), SEEDS)
+    assert compiled
+
+
+@pytest.mark.parametrize("ranking", ["weighted", "feasible_first"])
+def test_vmapped_runs_equal_mapped_runs(ranking):
+    # vmap changes XLA's vectorisation and with it the last bits of float sums; the runs'
+    # decisions agree on this problem, and their numbers within float32 rounding.
+    gs = GS.replace(generations=30, ranking=ranking)
+    mapped = jaxpath.run(TERRAIN, SRC, DST, CS, gs, SEEDS, batching="map")
+    vmapped = jaxpath.run(TERRAIN, SRC, DST, CS, gs, SEEDS, batching="vmap")
+    np.testing.assert_array_equal(vmapped.final.counts, mapped.final.counts)
+    np.testing.assert_allclose(vmapped.final.points, mapped.final.points, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(vmapped.history.best_cost, mapped.history.best_cost,
+                               rtol=1e-4, atol=1e-6)
+    np.testing.assert_array_equal(vmapped.dense_feasible, mapped.dense_feasible)
+
+
+def test_bad_batching_is_refused():
+    with pytest.raises(ValueError, match="batching='pmap'"):
+        jaxpath.run(TERRAIN, SRC, DST, CS, GS, SEEDS, batching="pmap")
 
 
 def test_n_init_and_threshold_share_one_program_and_take_effect():
@@ -138,22 +180,16 @@ def test_n_init_and_threshold_share_one_program_and_take_effect():
     gs = dataclasses.replace(GS, generations=30, strategy="threshold_insert_delete",
                              crossover_rate=0.0)
     a = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=4), SEEDS)
-    sizes = planner._scan_batch.traces, planner._init_batch.traces
-    b = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=8), SEEDS)
-    c = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=4), SEEDS)
-    assert (planner._scan_batch.traces, planner._init_batch.traces) == sizes
+    with count_compiles() as compiled:
+        b = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=8), SEEDS)
+        c = jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(n_init=7, threshold=4), SEEDS)
+    assert compiled == []
     # The traced n_init makes the initial population (same compiled init, other values).
-    keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(SEEDS))
-    program = ga.program_settings(gs, CS)
     for n in (4, 7):
-        init = planner._init_batch(keys, TERRAIN, jnp.asarray(SRC, jnp.float32),
-                                   jnp.asarray(DST, jnp.float32), jnp.zeros(4, jnp.int32),
-                                   jnp.int32(n), jnp.int32(n), cs=CS, gs=program,
-                                   batched_terrain=False)
+        init = _init(SEEDS, gs, n_init=n)
         assert (np.asarray(init.counts) == n).all()
         pts = np.asarray(init.points)
         np.testing.assert_allclose(pts[:, :, n - 1:], np.broadcast_to(DST, pts[:, :, n - 1:].shape))
-    assert planner._init_batch.traces == sizes[1]
     # Threshold 8 = max_points only ever inserts, threshold 4 = min_points only deletes.
     assert (a.final.threshold == 4).all() and (b.final.threshold == 8).all()
     assert b.final.counts.min() >= 7 and b.final.counts.max() == 8
@@ -164,9 +200,9 @@ def test_strategies_share_one_program_and_differ():
     gs = dataclasses.replace(GS, generations=30)
     strategies = list(ga.STRATEGIES)
     r = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [5] * 4, strategies=strategies)
-    before = planner._scan_batch.traces
-    r2 = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [6] * 4, strategies=strategies[::-1])
-    assert planner._scan_batch.traces == before
+    with count_compiles() as compiled:
+        r2 = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [6] * 4, strategies=strategies[::-1])
+    assert compiled == []
     # Same seed, different strategies: different searches.
     for i in range(1, 4):
         assert not np.array_equal(r.final.points[0], r.final.points[i])
@@ -203,21 +239,12 @@ def test_save_load_and_resume_are_identical(batch, tmp_path):
 
     ck = tmp_path / "ck.npz"
     half = dataclasses.replace(GS)  # same settings; stop after the first chunk by hand
-    program = ga.program_settings(half, CS)
-    state = planner._init_batch(jax.vmap(jax.random.PRNGKey)(jnp.asarray(SEEDS)), TERRAIN,
-                                jnp.asarray(SRC, jnp.float32), jnp.asarray(DST, jnp.float32),
-                                jnp.zeros(4, jnp.int32), jnp.int32(half.n_init),
-                                jnp.int32(half.n_init), cs=CS, gs=program,
-                                batched_terrain=False)
-    state, packed = planner._scan_batch(state, TERRAIN, cs=CS, gs=program, length=40,
-                                        batched_terrain=False)
-    io.save_checkpoint(ck, state, [ga.unpack_records(jax.device_get(packed))],
-                       np.asarray(SEEDS), np.zeros(4, int), CS, half)
-    before = planner._scan_batch.traces, len(planner._scan_batch)
+    state = _init(SEEDS, half)
+    state, rec = planner._scan_batch(state, _problem(), half.params(), cfg=_cfg(half),
+                                     length=40, batched_terrain=False, batching="map")
+    io.save_checkpoint(ck, jax.device_get(state), [jax.device_get(rec)], np.asarray(SEEDS),
+                       np.zeros(4, int), CS, half)
     resumed = jaxpath.run(TERRAIN, SRC, DST, CS, half, SEEDS, chunk=40, resume=ck)
-    # The resumed host state and a chunk's output share one compiled scan.
-    added = planner._scan_batch.traces - before[0], len(planner._scan_batch) - before[1]
-    assert added[0] == added[1] <= 1
     np.testing.assert_array_equal(resumed.final.points, batch.final.points)
     np.testing.assert_array_equal(resumed.history.best_cost, batch.history.best_cost)
     # Chunked scanning with checkpoints ends identical to one scan.
@@ -227,21 +254,22 @@ def test_save_load_and_resume_are_identical(batch, tmp_path):
     assert ck2.is_file()
 
 
-def test_version_2_results_load_and_version_2_checkpoints_are_refused(batch, tmp_path):
-    # Version 3 changed the random streams: an old checkpoint would resume on other draws.
+def test_results_and_checkpoints_of_older_versions_are_refused(batch, tmp_path):
+    # Version 4 carries the terms by name; 3 had four fixed columns and other draws.
     npz, js = jaxpath.save_result(batch, tmp_path / "old")
     meta = json.loads(js.read_text())
-    js.write_text(json.dumps({**meta, "format_version": 2}))
-    np.testing.assert_array_equal(jaxpath.load_result(js).best_points, batch.best_points)
+    js.write_text(json.dumps({**meta, "format_version": 3}))
+    with pytest.raises(ValueError, match="format version 3; this jaxpath reads version 4"):
+        jaxpath.load_result(js)
     ck = tmp_path / "ck.npz"
     jaxpath.run(TERRAIN, SRC, DST, CS, dataclasses.replace(GS, generations=2), SEEDS,
                 checkpoint=ck)
     with np.load(ck) as z:
         arrays = {k: z[k] for k in z.files}
     arrays["meta"] = np.asarray(json.dumps({**json.loads(str(arrays["meta"])),
-                                            "format_version": 2}))
+                                            "format_version": 3}))
     np.savez(ck, **arrays)
-    with pytest.raises(ValueError, match="checkpoint of version 3"):
+    with pytest.raises(ValueError, match="checkpoint of version 4 .version 3"):
         jaxpath.run(TERRAIN, SRC, DST, CS, dataclasses.replace(GS, generations=2), SEEDS,
                     resume=ck)
 
@@ -279,9 +307,9 @@ def test_dense_check_catches_what_the_samples_miss():
     t = jaxpath.Terrain.from_array(h)
     coarse = jaxpath.evaluate(t, p, np.array([4]), cs)
     assert bool(coarse.feasible[0])
-    dense, n = jaxpath.dense_check(t, p, np.array([4]), cs)
+    raw, satisfied, n = jaxpath.dense_check(t, p, np.array([4]), cs)
     assert n >= 20 * cs.samples
-    assert dense[0, 4] == 0 and dense[0, 1] > 0
+    assert not satisfied[0].all() and raw[0, 1] > 0  # the clearance term
 
 
 @pytest.mark.parametrize(
@@ -312,28 +340,29 @@ def test_bad_ga_settings(kwargs, match):
         (dict(seeds=[]), "non-empty"),
         (dict(strategies="swap"), "unknown strategy 'swap'"),
         (dict(strategies=["update", "update"]), "2 strategies for 4 seeds"),
+        (dict(destination=SRC), "coincide"),
     ],
 )
 def test_bad_run_arguments_fail_before_compiling(change, match):
     args = dict(source=SRC, destination=DST, gs=GS, seeds=SEEDS, strategies=None)
     args.update(change)
-    before = planner._scan_batch.traces
-    with pytest.raises(ValueError, match=match):
+    with count_compiles() as compiled, pytest.raises(ValueError, match=match):
         jaxpath.run(TERRAIN, args["source"], args["destination"], CS, args["gs"],
                     args["seeds"], strategies=args["strategies"])
-    assert planner._scan_batch.traces == before
+    assert compiled == []
 
 
 def test_anneal_schedules_shrink_the_update_from_one_to_the_final_factor():
     for kind in ("linear", "cosine", "exponential"):
-        f = dataclasses.replace(GS, anneal=kind, anneal_final=0.2).schedule()
-        assert float(f(0)) == pytest.approx(1.0)
-        assert float(f(GS.generations)) == pytest.approx(0.2, rel=1e-5)
-        assert float(f(GS.generations // 2)) < 1.0
-    assert float(GS.schedule()(GS.generations)) == 1.0  # off by default
+        def f(g, kind=kind):
+            return float(ga.schedule(kind, jnp.float32(0.2), GS.generations, jnp.float32(g)))
+        assert f(0) == pytest.approx(1.0)
+        assert f(GS.generations) == pytest.approx(0.2, rel=1e-5)
+        assert f(GS.generations // 2) < 1.0
+    assert float(ga.schedule("none", jnp.float32(0.2), 10, jnp.float32(10))) == 1.0
 
 
 def test_default_mutation_rates_are_the_papers_per_strategy():
-    np.testing.assert_allclose(np.asarray(GS.mutation_rates()), [0.10, 0.15, 0.15, 0.15])
-    np.testing.assert_allclose(np.asarray(dataclasses.replace(GS, mutation_rate=0.3)
-                                          .mutation_rates()), [0.3] * 4)
+    np.testing.assert_allclose(np.asarray(GS.params().mutation_rates), [0.10, 0.15, 0.15, 0.15])
+    np.testing.assert_allclose(np.asarray(GS.replace(mutation_rate=0.3).params()
+                                          .mutation_rates), [0.3] * 4)

@@ -1,0 +1,205 @@
+"""The one place jaxpath tunes its backend: XLA compile options, JAX's persistent
+compilation cache and the split of the host CPU into devices.
+
+An option is kept only where a benchmark showed it pays 20% or more on a target; each one
+names its figure (2 cores, jaxlib 0.10). Options are passed per program
+(``jax.jit(compiler_options=...)``), so they never change a user's other JAX code.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import stat
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import jax
+import jaxlib
+
+__all__ = ["COMPILER_OPTIONS", "ONCE_OPTIONS", "SCAN_OPTIONS", "jit", "use_cache",
+           "use_host_devices"]
+
+
+def _jaxlib_at_least(major: int, minor: int) -> bool:
+    try:
+        return tuple(int(v) for v in jaxlib.__version__.split(".")[:2]) >= (major, minor)
+    except ValueError:  # an unparseable (development) version: leave XLA's defaults
+        return False
+
+
+# The options below exist from jaxlib 0.10 on, and older XLA rejects unknown options: there
+# every program compiles with XLA's defaults.
+_NEW_XLA = _jaxlib_at_least(0, 10)
+
+COMPILER_OPTIONS: dict[str, Any] = (
+    # YNNPACK off: the cost's masked sums run 3.8x faster (evaluate_population, N = 4096,
+    # S = 100: 34 -> 9 ms) and compile in 0.7 s instead of 1.3 s.
+    {"xla_cpu_experimental_ynn_fusion_type": ""} if _NEW_XLA else {})
+"""The XLA compile options of every jaxpath program (empty: XLA's defaults)."""
+
+SCAN_OPTIONS: dict[str, Any] = (
+    # Fusion emitters off for the GA's generation scans: the paper's scan compiles in 1.2 s
+    # instead of 1.8 s (and runs 0.74 s instead of 0.80 s).
+    {**COMPILER_OPTIONS, "xla_cpu_use_fusion_emitters": False} if _NEW_XLA
+    else COMPILER_OPTIONS)
+"""Options of the generation scans."""
+
+ONCE_OPTIONS: dict[str, Any] = (
+    # LLVM -O1 and no fusion emitters for the initial population, run once per
+    # jaxpath.run: the paper grid's (40 runs) compiles in 0.51 s instead of 0.74 s and
+    # runs in 0.055 s instead of 0.03 s.
+    {**COMPILER_OPTIONS, "xla_backend_optimization_level": 1,
+     "xla_cpu_use_fusion_emitters": False} if _NEW_XLA else COMPILER_OPTIONS)
+"""Options of the initial population's program."""
+
+
+def jit(fn: Callable | None = None, *, options: dict[str, Any] | None = None,
+        **kwargs: Any) -> Callable:
+    """``jax.jit(fn, compiler_options=options, **kwargs)``, ``options`` defaulting to
+    :data:`COMPILER_OPTIONS`; usable as a decorator with or without arguments.
+
+    Example:
+      >>> double = jit(lambda x: 2 * x)
+      >>> float(double(1.5))
+      3.0
+    """
+    if fn is None:
+        return functools.partial(jit, options=options, **kwargs)
+    options = COMPILER_OPTIONS if options is None else options
+    return jax.jit(fn, compiler_options=options or None, **kwargs)
+
+
+def _make_private(path: Path) -> None:
+    """Create ``path`` and its missing parents, each with mode 0700."""
+    missing = []
+    p = path
+    while not p.exists() and p.parent != p:
+        missing.append(p)
+        p = p.parent
+    for d in reversed(missing):
+        try:
+            d.mkdir(mode=0o700)
+        except FileExistsError:  # made meanwhile: _not_private judges it
+            continue
+        os.chmod(d, 0o700)  # whatever the umask
+    if not path.is_dir():
+        raise NotADirectoryError(f"{path} is not a folder")
+
+
+def _not_private(path: Path) -> str | None:
+    """Why other users could change what the folder ``path`` holds (None: they cannot).
+
+    The folder, if it exists, must be the user's own and writable by no one else; each
+    existing folder above it must be owned by the user or root and, unless sticky
+    (``/tmp``), writable by no one else (else another user could put a folder of theirs in
+    its place).
+    """
+    if not hasattr(os, "getuid"):  # Windows: no POSIX owners or modes to check
+        return None
+    uid = os.getuid()
+    if path.exists():
+        st = path.stat()
+        if st.st_uid != uid:
+            return f"it is owned by uid {st.st_uid}, not by this user (uid {uid})"
+        if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            return f"other users can write it (mode {stat.S_IMODE(st.st_mode):o})"
+    for parent in path.parents:
+        if not parent.exists():
+            continue
+        st = parent.stat()
+        if st.st_uid not in (uid, 0):
+            return f"the folder above it, {parent}, is owned by uid {st.st_uid}"
+        if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH) and not st.st_mode & stat.S_ISVTX:
+            return (f"other users can write the folder above it, {parent} "
+                    f"(mode {stat.S_IMODE(st.st_mode):o})")
+    return None
+
+
+def use_cache(path: str | Path | None = None) -> Path | None:
+    """Turn on JAX's persistent compilation cache, so that a later process with the same
+    settings and shapes loads its programs instead of compiling them (the command line
+    does this). Call it before the first compile.
+
+    ``path``: the folder; default ``$JAXPATH_CACHE_DIR``, else ``$XDG_CACHE_HOME/jaxpath/xla``
+    (``~/.cache/jaxpath/xla``). ``JAXPATH_CACHE_DIR=""`` turns the cache off, and a cache
+    folder the user already configured in JAX is kept. A missing folder is created private
+    to the user (mode 0700, and so are its missing parents). The cache is trusted (a process
+    runs what it loads), so a folder that other users could write (writable by group or
+    others, owned by another user, or below a folder they could write) is not used: a
+    warning, and no cache. Programs that compile in under 0.5 s are not cached, unless
+    ``JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS`` says otherwise.
+
+    Returns the folder in use (resolved), or None when off.
+    """
+    current = jax.config.jax_compilation_cache_dir
+    if current:
+        return Path(current)
+    if path is None:
+        env = os.environ.get("JAXPATH_CACHE_DIR")
+        if env == "":
+            return None
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        path = env or (Path(xdg) if xdg else Path("~/.cache")) / "jaxpath" / "xla"
+    try:
+        path = Path(path).expanduser().resolve()
+        why = _not_private(path)  # before creating anything
+        if why is None:
+            _make_private(path)
+            why = _not_private(path)  # one made meanwhile by someone else
+    except (OSError, RuntimeError) as e:  # no home, read-only: plan without the cache
+        warnings.warn(f"no compilation cache ({e}); set JAXPATH_CACHE_DIR to a writable "
+                      "folder, or to empty to silence this", stacklevel=2)
+        return None
+    if why is not None:
+        warnings.warn(f"no compilation cache: {path} is not private ({why}); set "
+                      "JAXPATH_CACHE_DIR to a folder of your own (mode 0700), or to empty to "
+                      "silence this", stacklevel=2)
+        return None
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return path
+
+
+_HOST_DEVICES_FLAG = "--xla_force_host_platform_device_count"
+
+
+def use_host_devices(count: int | None = None) -> int | None:
+    """Split the host CPU into ``count`` XLA devices (default: ``os.cpu_count()``), so that
+    :func:`jaxpath.run` shards its runs over them and the cores run runs side by side.
+
+    A GA generation is a chain of small kernels that one core runs no faster with two, so a
+    batch of runs on one device leaves the other cores idle: on 2 cores the paper's 40 runs
+    of one terrain take 0.65 s instead of 1.4-1.6 s on two devices. Runs make the same
+    decisions on any device count (see ``jaxpath.run``). The command line's ``plan`` and
+    ``reproduce`` call this; a library user sets ``XLA_FLAGS`` or calls it first.
+
+    It must run before JAX starts its backends (the first array or device query), and it
+    leaves a device count already in ``XLA_FLAGS`` alone. Returns the count in effect on
+    the CPU platform, or None where it could not act (backends already started).
+
+    Example:
+      >>> use_host_devices(2)  # doctest: +SKIP
+      2
+    """
+    if count is not None and (isinstance(count, bool) or not isinstance(count, int)
+                              or count < 1):
+        raise ValueError(f"use_host_devices(count={count!r}): count must be an integer >= 1")
+    flags = os.environ.get("XLA_FLAGS", "")
+    given = re.search(re.escape(_HOST_DEVICES_FLAG) + r"=(\d+)", flags)
+    if given:
+        return int(given.group(1))
+    # jaxpath's one private JAX use: JAX has no public query whether its backends have
+    # started (jax.devices() and jax.extend.backend.backends() would start them).
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
+        return None
+    n = count if count is not None else (os.cpu_count() or 1)
+    if n > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} {_HOST_DEVICES_FLAG}={n}".strip()
+    return n
