@@ -1,4 +1,4 @@
-"""The ``jaxpath`` command line: ``plan``, ``reproduce`` and ``bench``.
+"""The ``jaxpath`` command line: ``plan`` and ``reproduce``.
 
 ``jaxpath plan`` plans a path on a generated terrain (the paper's hill terrain 2 by default)
 or on a heightmap file, runs several seeds as one batch, keeps the best dense-feasible path
@@ -6,12 +6,17 @@ and writes the result, CSV tables and plots. Every :class:`~jaxpath.CostSettings
 :class:`~jaxpath.GASettings` field is a flag (generated from the dataclasses, so new
 settings appear automatically), and a TOML file can hold any of them::
 
-    jaxpath plan                                   # default terrain, vectorised mode
+    jaxpath plan                                   # default terrain, safe mode
     jaxpath plan --mode paper                      # the paper's steady-state GA
     jaxpath plan --terrain midpoint --seeds 8 --generations 500
     jaxpath plan --terrain dem.npz --source 10 10 --destination 300 200 --d-max 60
     jaxpath plan --config plan.toml --population 100   # flags override the file
     jaxpath plan --dry-run                         # print the effective settings as TOML
+
+The modes are :data:`jaxpath.presets.MODES` (``safe``, the default, and ``paper``), the
+default problem :func:`jaxpath.presets.default_setup`; ``plan --help`` shows each
+setting's default in both modes. Flags are never abbreviated (``--gen`` is not
+``--generations``).
 
 A config file has up to three tables, ``[plan]`` (the non-settings options below, with
 underscores: ``terrain_seed``, ``seeds``, ...), ``[cost]`` and ``[ga]`` (field names of the
@@ -20,11 +25,14 @@ two dataclasses); ``"none"`` stands for ``None``; paths are relative to the curr
 file by its absolute path).
 
 Errors in the arguments, the config file or the terrain file print one line,
-``jaxpath: error: ...``, on stderr and exit with status 2.
+``jaxpath: error: ...`` (for an unknown flag, naming the command's ``--help``), on stderr
+and exit with status 2.
+
+The benchmarks are not a command: ``python scripts/bench.py --help``.
 
 ``plan`` and ``reproduce`` keep JAX's persistent compilation cache in
 ``~/.cache/jaxpath/xla`` (``$JAXPATH_CACHE_DIR``; empty turns it off; see
-:func:`jaxpath.compiler.use_cache`), so a repeated plan loads its programs.
+:func:`jaxpath.backend.use_cache`), so a repeated plan loads its programs.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import functools
 import io
 import math
 import os
@@ -44,7 +53,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ArgumentParser", "PlanSetup", "best_run", "default_setup", "main"]
+__all__ = ["ArgumentParser", "best_run", "main"]
 
 PROG = "jaxpath"
 
@@ -57,10 +66,40 @@ def _one_line(message: str) -> str:
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one ``jaxpath: error: ...`` line (status 2)."""
+    """An ``ArgumentParser`` whose errors are one ``jaxpath: error: ...`` line (status 2)
+    and which never takes an abbreviation of a flag for the flag (``allow_abbrev=False``)."""
+
+    def __init__(self, *args: Any, allow_abbrev: bool = False, **kwargs: Any) -> None:
+        super().__init__(*args, allow_abbrev=allow_abbrev, **kwargs)
 
     def error(self, message: str) -> typing.NoReturn:
         self.exit(2, f"{PROG}: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
+class _CommandParser(ArgumentParser):
+    """A subcommand's parser: it reports its own unknown arguments, so that the message
+    names its ``--help`` (not the top-level one) and a close flag."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}{self._suggest(extras)}")
+        return ns, extras
+
+    def _suggest(self, extras: Sequence[str]) -> str:
+        import difflib
+
+        flags = [f for a in self._actions for f in a.option_strings if f.startswith("--")]
+        hints = []
+        for token in extras:
+            if not token.startswith("--"):
+                continue
+            name = token.split("=", 1)[0]
+            close = ([f for f in flags if f.startswith(name)][:3]  # what it abbreviates
+                     or difflib.get_close_matches(name, flags, n=1, cutoff=0.75))
+            if close:
+                hints.append(f"{name}: did you mean {' or '.join(close)}?")
+        return f" ({'; '.join(hints)})" if hints else ""
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -259,7 +298,7 @@ def _field_spec(section: str, f: dataclasses.Field, hint: Any, doc: str) -> _Fie
 
 def settings_fields() -> list[_Field]:
     """One :class:`_Field` per CostSettings and GASettings field, in declaration order."""
-    from jaxpath.cost import CostSettings
+    from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
 
     out: list[_Field] = []
@@ -293,27 +332,50 @@ def _point(v: Any) -> tuple[float, ...]:
     return tuple(_number(float)(x) for x in v)
 
 
+class _RangeError(ValueError, argparse.ArgumentTypeError):
+    """A value of the right type out of its range: argparse prints this message (not
+    "invalid int value"), and a config file's check catches it as a ValueError."""
+
+
 def _positive_int(v: Any) -> int:
     n = _number(int)(v)
     if n < 1:
-        raise ValueError(f"must be >= 1, got {n}")
+        raise _RangeError(f"must be an integer >= 1, got {n}")
     return n
 
 
 def _nonneg_int(v: Any) -> int:
     n = _number(int)(v)
     if n < 0:
-        raise ValueError(f"must be >= 0, got {n}")
+        raise _RangeError(f"must be an integer >= 0, got {n}")
     return n
 
 
-MODES = ("vectorised", "paper")
+#: ``--mode`` names: :data:`jaxpath.presets.MODES`, safe first (the default).
+MODE_NAMES = ("safe", "paper")
+#: Earlier names of the modes, still read (e.g. from an older ``plan.toml``).
+_MODE_ALIASES = {"vectorised": "safe"}
 
 
 def _mode(v: Any) -> str:
-    if v not in MODES:
-        raise ValueError(f"must be one of {MODES}, got {v!r}")
+    v = _MODE_ALIASES.get(v, v)
+    if v not in MODE_NAMES:
+        raise _RangeError(f"must be one of {', '.join(MODE_NAMES)}, got {v!r}")
     return str(v)
+
+
+def _mode_help() -> str:
+    from jaxpath.presets import DEFAULT_MODE, SAFE_COST, SAFE_GA
+
+    g, c = SAFE_GA, SAFE_COST
+    default = {m: " (the default)" if m == DEFAULT_MODE else "" for m in MODE_NAMES}
+    return (f"'safe'{default['safe']}: jaxpath.presets.SAFE_COST and SAFE_GA, "
+            f"{g.offspring_pairs} offspring pairs a generation, {g.strategy} at mutation rate "
+            f"{g.mutation_rate} with smooth rate {g.smooth_rate}, {g.ranking} ranking, a "
+            f"{c.margin} margin inside the band; or 'paper'{default['paper']}: "
+            "jaxpath.presets.PAPER_COST and PAPER_GA, the paper's steady-state GA (the "
+            "library's defaults). The terrain's setup, the config and the settings flags "
+            "override either; the settings below show both modes' defaults")
 
 
 _positive_int.__name__ = "int"
@@ -321,13 +383,17 @@ _nonneg_int.__name__ = "int"
 
 
 def _plan_options() -> list[_Option]:
+    from jaxpath.presets import paper_setup
+
     return [
         _Option("terrain", ("--terrain",), str,
                 "'hill' (default: the paper's terrain 2), 'midpoint' (terrain 1) or a "
                 "heightmap file (.npy, .npz, .png/.jpg/.bmp, .tif/.tiff) loaded with "
                 "jaxpath.terrain.load", {"metavar": "hill|midpoint|PATH"}),
         _Option("terrain_seed", ("--terrain-seed",), _nonneg_int,
-                "seed of a generated terrain (default: the paper setup's)", {"metavar": "INT"}),
+                "seed of a generated terrain (default: the paper setup's, "
+                + ", ".join(f"{paper_setup(k).seed} for {k}" for k in _GENERATED) + ")",
+                {"metavar": "INT"}),
         _Option("size", ("--size",), _positive_int,
                 "grid points per side of a generated terrain (default 128; midpoint needs "
                 "2^N or 2^N + 1). Hill radii scale with size / 128, so the landscape keeps "
@@ -350,11 +416,7 @@ def _plan_options() -> list[_Option]:
         _Option("altitude", ("--altitude",), _number(float),
                 "height above the ground of an endpoint given without Z (default 15)",
                 {"metavar": "FLOAT"}),
-        _Option("mode", ("--mode",), _mode,
-                "'vectorised' (default: jaxpath's safe mode, jaxpath.experiments.VECTORISED_COST "
-                "and VECTORISED_GA: 12 pairs a generation, feasible-first ranking, smoothing, "
-                "a 2.5 margin inside the band) or 'paper' (the paper's steady-state GA); "
-                "settings flags and the config override either", {"metavar": "vectorised|paper"}),
+        _Option("mode", ("--mode",), _mode, _mode_help(), {"metavar": "safe|paper"}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
                 "kept (default 4)", {"metavar": "N"}),
@@ -374,140 +436,35 @@ def _plan_options() -> list[_Option]:
 _PLAN_DEFAULTS: dict[str, Any] = {
     "terrain": "hill", "terrain_seed": None, "size": None, "height_range": None,
     "spacing": None, "height_scale": 1.0, "source": None, "destination": None,
-    "altitude": None, "mode": "vectorised", "seeds": 4, "first_seed": 0, "chunk": None,
+    "altitude": None, "mode": "safe", "seeds": 4, "first_seed": 0, "chunk": None,
     "out": "out/plan",
     "progress": True,
 }
 
 
-# ------------------------------------------------------------------------------- the setup
+# ------------------------------------------------------------------------------- the problem
 
 
-@dataclasses.dataclass(frozen=True)
-class PlanSetup:
-    """A terrain with default endpoints and setting overrides.
+def _plan_setup(plan: dict[str, Any]):
+    """The :func:`jaxpath.presets.default_setup` the ``[plan]`` options describe."""
+    from jaxpath.presets import default_setup
 
-    Attributes:
-      terrain: the :class:`~jaxpath.Terrain`.
-      source, destination: ``(3,)`` world points.
-      cost, ga: CostSettings / GASettings overrides of the setup (e.g. ``n_init``).
-      description: one line naming the terrain.
-      altitude: height above the ground of the default endpoints.
-      title: a short name for figure titles.
-    """
-
-    terrain: Any
-    source: tuple[float, float, float]
-    destination: tuple[float, float, float]
-    cost: dict[str, Any]
-    ga: dict[str, Any]
-    description: str
-    altitude: float = 15.0
-    title: str = ""
-
-
-def _experiments_setup(kind: str) -> dict[str, Any]:
-    """The paper's setup of terrain 2 (``"hill"``) or terrain 1 (``"midpoint"``) from
-    ``jaxpath.experiments.PAPER_SETUPS`` (the one place those settings live)."""
-    from jaxpath import experiments
-
-    setup = next(s for s in experiments.PAPER_SETUPS if s.generator == kind)
-    kw = dict(setup.generator_kwargs)
-    size = int(kw.pop("size", 128))
-    step = float(kw.get("spacing", 1.0))
-    cost = {name: getattr(setup, name) for name in
-            ("d_min", "d_max", "min_angle_deg", "samples", "min_points", "max_points")}
-    return {
-        "terrain": {**kw, "seed": int(setup.seed)},
-        "size": size,
-        "source": tuple(float(v) / step for v in setup.source_xy),
-        "destination": tuple(float(v) / step for v in setup.destination_xy),
-        "altitude": float(setup.endpoint_altitude),
-        "cost": cost,
-        "ga": {"n_init": int(setup.n_init), **dict(setup.ga_overrides)},
-        "name": f"{setup.name}, jaxpath.experiments",
-    }
-
-
-def _grid_point(terrain, ij: Sequence[float]) -> tuple[float, float]:
-    ox, oy = (float(v) for v in terrain.origin)
-    dx, dy = (float(v) for v in terrain.spacing)
-    return ox + float(ij[0]) * dx, oy + float(ij[1]) * dy
-
-
-def default_setup(
-    terrain: str = "hill",
-    *,
-    size: int | None = None,
-    seed: int | None = None,
-    height_range: float | None = None,
-    spacing: float | None = None,
-    height_scale: float = 1.0,
-    altitude: float | None = None,
-) -> PlanSetup:
-    """The default planning problem: a generated terrain (``"hill"``, the paper's terrain 2;
-    ``"midpoint"``, terrain 1) or a terrain file, with default endpoints.
-
-    The generated terrains take ``jaxpath.experiments.PAPER_SETUPS`` when that module exists
-. Endpoints lie 2 cells in from the south-west and
-    north-east corners, ``altitude`` above the ground (default: the setup's, 15; the
-    setup's endpoints for the paper's size).
-    """
-    from jaxpath import terrain as tmod
-
-    if terrain in ("hill", "midpoint"):
-        setup = _experiments_setup(terrain)
-        base_size = int(setup["size"])
-        n = base_size if size is None else int(size)
-        kw = dict(setup["terrain"])
-        if seed is not None:
-            kw["seed"] = seed
-        if height_range is not None:
-            kw["height_range"] = height_range
-        if spacing is not None:
-            kw["spacing"] = spacing
-        if terrain == "hill":
-            if n != base_size:
-                for r in ("min_radius", "max_radius"):
-                    if r in kw:
-                        kw[r] = float(kw[r]) * n / base_size
-            t = tmod.hill(size=n, **kw)
-        else:
-            t = tmod.midpoint(size=n, **kw)
-        desc = f"{terrain} {n}x{n} (" + ", ".join(
-            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items()) + ")"
-        title = f"{terrain} {n}x{n}, terrain seed {kw.get('seed')}"
-        if "name" in setup:
-            desc += f" [{setup['name']}]"
-        if n == base_size:
-            src_ij, dst_ij = setup["source"], setup["destination"]
-        else:
-            src_ij, dst_ij = (2, 2), (n - 3, n - 3)
-        alt = float(setup.get("altitude", 15.0)) if altitude is None else float(altitude)
-        ga = dict(setup.get("ga", {}))
-        cost = dict(setup.get("cost", {}))
-    else:
-        if size is not None or seed is not None or height_range is not None:
-            raise CLIError("--size, --terrain-seed and --height-range apply to generated "
-                           f"terrains (hill, midpoint), not to the file {terrain}")
-        t = tmod.load(terrain, spacing=spacing, height_scale=height_scale)
-        ny, nx = t.shape
-        if nx < 6 or ny < 6:
-            src_ij, dst_ij = (0, 0), (nx - 1, ny - 1)
-        else:
-            src_ij, dst_ij = (2, 2), (nx - 3, ny - 3)
-        desc = f"{terrain} ({ny}x{nx} grid)"
-        title = Path(terrain).name
-        alt = 15.0 if altitude is None else float(altitude)
-        ga, cost = {}, {}
-    src = _grid_point(t, src_ij)
-    dst = _grid_point(t, dst_ij)
-    return PlanSetup(
-        terrain=t,
-        source=(*src, float(t.height(*src)) + alt),
-        destination=(*dst, float(t.height(*dst)) + alt),
-        cost=cost, ga=ga, description=desc, altitude=alt, title=title,
+    terrain = plan["terrain"]
+    if terrain not in _GENERATED:
+        given = [f"--{k.replace('_', '-')}" for k in ("size", "terrain_seed", "height_range")
+                 if plan[k] is not None]
+        if given:
+            raise CLIError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} "
+                           f"to generated terrains "
+                           f"({', '.join(_GENERATED)}), not to the file {terrain}")
+    return default_setup(
+        terrain, size=plan["size"], seed=plan["terrain_seed"],
+        height_range=plan["height_range"], spacing=plan["spacing"],
+        height_scale=plan["height_scale"], altitude=plan["altitude"],
     )
+
+
+_GENERATED = ("hill", "midpoint")
 
 
 def _endpoint(name: str, given: Sequence[float] | None, default: tuple[float, float, float],
@@ -615,17 +572,38 @@ def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> Non
                      help="check everything, print the effective settings as TOML and exit")
     titles = {"cost": "cost settings (jaxpath.CostSettings)",
               "ga": "GA settings (jaxpath.GASettings)"}
-    groups = {s: p.add_argument_group(t) for s, t in titles.items()}
-    overrides = _setup_overrides()
+    note = ("[default: ...] is --mode safe's value (the default mode) or, where the modes "
+            "differ, 'safe X, paper Y' (jaxpath.presets.MODES); where a generated terrain's "
+            "setup (jaxpath.presets.PAPER_SETUPS) sets a field, its value on each terrain.")
+    groups = {s: p.add_argument_group(t, note) for s, t in titles.items()}
     for f in fields:
-        default = _show(f.default)
-        extra = "; ".join(f"{_show(v)} on the {kind} terrain"
-                          for kind, v in overrides.get((f.section, f.name), {}).items()
-                          if v != f.default)
         doc = f.doc.rstrip(".") if f.doc else f.name
         groups[f.section].add_argument(
             *f.flags, dest=f.dest, default=argparse.SUPPRESS,
-            help=f"{doc} [default: {default}{'; ' + extra if extra else ''}]", **f.kwargs)
+            help=f"{doc} [default: {_default_text(f.section, f.name)}]", **f.kwargs)
+
+
+def _default_text(section: str, name: str) -> str:
+    """A field's default as the help shows it: per mode where the modes differ, per terrain
+    where a generated terrain's setup sets it (what ``plan`` would use, flags aside)."""
+    from jaxpath.presets import DEFAULT_MODE, MODES
+
+    order = [DEFAULT_MODE, *(m for m in MODES if m != DEFAULT_MODE)]
+    by_mode = {m: getattr(MODES[m][0 if section == "cost" else 1], name) for m in order}
+    if len({repr(v) for v in by_mode.values()}) == 1:
+        base = _show(by_mode[DEFAULT_MODE])
+    else:
+        base = ", ".join(f"{m} {_show(v)}" for m, v in by_mode.items())
+    changes = _setup_overrides().get((section, name), {})
+    if not changes:
+        return base
+    where: dict[str, list[str]] = {}
+    for kind in _GENERATED:
+        label = f"the {kind} terrain" + (" (the default)" if kind == _PLAN_DEFAULTS["terrain"]
+                                         else "")
+        where.setdefault(_show(changes[kind]) if kind in changes else base, []).append(label)
+    where.setdefault(base, []).append("terrain files")
+    return "; ".join(f"{v} on {' and '.join(ws)}" for v, ws in where.items())
 
 
 def _show(v: Any) -> str:
@@ -636,19 +614,25 @@ def _show(v: Any) -> str:
     return str(v)
 
 
+@functools.cache
 def _setup_overrides() -> dict[tuple[str, str], dict[str, Any]]:
-    """``{(section, field): {terrain kind: value}}`` of the generated terrains' setups."""
+    """``{(section, field): {terrain kind: value}}`` of the generated terrains' setups
+    (:data:`jaxpath.presets.PAPER_SETUPS`) where a value differs from a mode's."""
+    from jaxpath.presets import MODES, paper_setup
+
     out: dict[tuple[str, str], dict[str, Any]] = {}
-    for kind in ("hill", "midpoint"):
-        setup = _experiments_setup(kind)
-        for section in ("cost", "ga"):
-            for name, v in setup.get(section, {}).items():
-                out.setdefault((section, name), {})[kind] = v
+    for kind in _GENERATED:
+        setup = paper_setup(kind)
+        for section, changes in (("cost", setup.cost_overrides()), ("ga", setup.ga_changes())):
+            for name, v in changes.items():
+                modes = {getattr(m[0 if section == "cost" else 1], name) for m in MODES.values()}
+                if modes != {v}:
+                    out.setdefault((section, name), {})[kind] = v
     return out
 
 
 def build_parser() -> ArgumentParser:
-    """The ``jaxpath`` parser (subcommands ``plan``, ``reproduce``, ``bench``)."""
+    """The ``jaxpath`` parser (subcommands ``plan`` and ``reproduce``)."""
     fields = settings_fields()
     parser = ArgumentParser(
         prog=PROG, formatter_class=_HelpFormatter,
@@ -658,7 +642,7 @@ def build_parser() -> ArgumentParser:
     from jaxpath import __version__
 
     parser.add_argument("--version", action="version", version=f"jaxpath {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_CommandParser)
     sub.required = True
     plan = sub.add_parser(
         "plan", help="plan a path and write the result, CSVs and plots",
@@ -671,10 +655,12 @@ def build_parser() -> ArgumentParser:
             "jaxpath.save_result), path.csv (control points), curve.csv (dense curve: u, x, "
             "y, z, ground, clearance), path3d.png, profile.png, convergence.png and plan.toml "
             "(the settings used, reusable with --config).\n\n"
-            "Defaults: the paper's terrain 2 (hill 128x128, jaxpath.experiments.PAPER_SETUPS) "
-            "and the library's settings with the setup's overrides (n_init); precedence: "
-            "library < setup < --config < flags. Endpoints given without Z fly --altitude "
-            "above the ground. Errors print one line 'jaxpath: error: ...' and exit 2."),
+            "Defaults: the paper's terrain 2 (hill 128x128, jaxpath.presets.PAPER_SETUPS; "
+            "jaxpath.presets.default_setup) and the settings of --mode (safe by default, "
+            "or paper; jaxpath.presets.MODES) with the terrain setup's overrides (n_init "
+            "and the band); precedence: mode < terrain setup < --config < flags. Endpoints "
+            "given without Z fly --altitude above the ground. Errors print one line "
+            "'jaxpath: error: ...' and exit 2."),
         epilog=(
             "examples:\n\n"
             "  jaxpath plan\n"
@@ -703,9 +689,6 @@ def build_parser() -> ArgumentParser:
                      help="small sizes: a smoke test in minutes, not the paper's numbers")
     rep.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                      help="print progress (default on)")
-    sub.add_parser("bench", add_help=False,
-                   help="benchmark the cost and the GA (jaxpath.bench; see 'jaxpath bench "
-                        "--help')")
     return parser
 
 
@@ -759,7 +742,7 @@ def _curve_table(terrain, points, count, cs, samples: int):
     """``(samples, 6)``: u, x, y, z, ground, clearance of the dense curve."""
     import numpy as np
 
-    from jaxpath.cost import sample_curve
+    from jaxpath.costs import sample_curve
 
     pts = np.asarray(points, np.float32)[None]
     c = np.asarray(sample_curve(pts, np.asarray([count], np.int32),
@@ -814,7 +797,7 @@ def _yes(b) -> str:
 def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     import numpy as np
 
-    from jaxpath.cost import CostSettings
+    from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
 
     given = vars(ns)
@@ -830,23 +813,17 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             except ValueError as e:
                 raise CLIError(f"--{key}: {e}") from None
 
-    setup = default_setup(
-        plan["terrain"], size=plan["size"], seed=plan["terrain_seed"],
-        height_range=plan["height_range"], spacing=plan["spacing"],
-        height_scale=plan["height_scale"], altitude=plan["altitude"],
-    )
+    setup = _plan_setup(plan)  # the terrain, its default endpoints and its setup's overrides
     terrain = setup.terrain
     altitude = setup.altitude
     source = _endpoint("source", plan["source"], setup.source, terrain, altitude)
     destination = _endpoint("destination", plan["destination"], setup.destination, terrain,
                             altitude)
 
-    values: dict[str, dict[str, Any]] = {"cost": dict(setup.cost), "ga": dict(setup.ga)}
-    if plan["mode"] == "vectorised":
-        from jaxpath.experiments import VECTORISED_COST, VECTORISED_GA
-
-        values["cost"].update(VECTORISED_COST)
-        values["ga"].update(VECTORISED_GA)
+    # Precedence: the mode's presets < the terrain setup's overrides < --config < flags.
+    mode_cost, mode_ga = setup.settings(plan["mode"])
+    values: dict[str, dict[str, Any]] = {"cost": _fields_of(mode_cost),
+                                         "ga": _fields_of(mode_ga)}
     for section in ("cost", "ga"):
         values[section].update(config[section])
     for f in fields:
@@ -942,6 +919,11 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     return 0
 
 
+def _fields_of(settings) -> dict[str, Any]:
+    """A settings object's init fields, ``{name: value}`` (shallow: tuples stay tuples)."""
+    return {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings) if f.init}
+
+
 def _fmt(p) -> str:
     return "(" + ", ".join(f"{v:.2f}" for v in p) + ")"
 
@@ -983,10 +965,6 @@ def _os_message(e: OSError) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``jaxpath`` console script. Returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "bench":
-        from jaxpath import bench
-
-        return bench.main(argv[1:], prog=f"{PROG} bench")
     try:
         parser = build_parser()
         ns = parser.parse_args(argv)
@@ -996,7 +974,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             if ns.command in ("plan", "reproduce"):
-                from jaxpath.compiler import use_cache, use_host_devices
+                from jaxpath.backend import use_cache, use_host_devices
 
                 use_cache()  # repeated plans load their compiled programs
                 use_host_devices()  # the runs side by side on every core

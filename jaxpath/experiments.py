@@ -1,9 +1,11 @@
 """The paper's section-4 experiments (figures 3-10, tables 1-2) as batched runs.
 
-Everything the experiments depend on sits in one place: :data:`PAPER_SETUPS` (terrains,
-endpoints, thresholds, initial control points) and :data:`FULL` / :data:`QUICK` (population,
-generations, seeds, the control-point sweep). :data:`PAPER_TABLES` holds the paper's own
-table values, written beside ours.
+What the experiments run is data: :data:`jaxpath.presets.PAPER_SETUPS` (terrains,
+endpoints, thresholds, initial control points; re-exported here as :data:`PAPER_SETUPS`),
+whose settings are the paper's mode (:data:`jaxpath.presets.PAPER_COST` and
+:data:`~jaxpath.presets.PAPER_GA` with each terrain's overrides), and this module's
+:data:`FULL` / :data:`QUICK` (population, generations, seeds, the control-point sweep).
+:data:`PAPER_TABLES` holds the paper's own table values, written beside ours.
 
 Batching. ``GASettings`` and ``CostSettings`` are static under ``jit`` and the batch size is
 a shape, so each distinct ``(settings, batch size)`` compiles its own program (seconds on a
@@ -36,22 +38,23 @@ import json
 import math
 import sys
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
 import jax
 import numpy as np
 
 import jaxpath
-from jaxpath import terrain as terrain_mod
-from jaxpath.cost import CostSettings
+from jaxpath.costs import CostSettings
 from jaxpath.ga import STRATEGIES, GASettings
 from jaxpath.io import write_atomic
 from jaxpath.planner import Result
+from jaxpath.presets import PAPER_SETUPS, PaperSetup, paper_setup
 from jaxpath.terrain import Terrain
 
+# PAPER_SETUPS and PaperSetup live in jaxpath.presets (settings as data) and are re-exported
+# here, where they are run.
 __all__ = [
     "FULL",
     "PAPER_SETUPS",
@@ -71,90 +74,7 @@ __all__ = [
     "strategy_table",
 ]
 
-_GENERATORS = {"midpoint": terrain_mod.midpoint, "hill": terrain_mod.hill}
-
-
 # ------------------------------------------------------------------------------ settings
-
-
-@dataclasses.dataclass(frozen=True)
-class PaperSetup:
-    """One terrain of the paper's experiments and everything a run on it needs.
-
-    Attributes:
-      name: short key (``"terrain1"``), used in file names and tables.
-      title: human-readable name for figures.
-      generator: ``"midpoint"`` or ``"hill"`` (:mod:`jaxpath.terrain`).
-      generator_kwargs: the generator's arguments except ``seed`` (a mapping; stored as
-        sorted ``(key, value)`` pairs so the setup stays hashable).
-      seed: the generator's seed.
-      source_xy, destination_xy: world ``(x, y)`` of the endpoints.
-      endpoint_altitude: height of both endpoints above the ground below them.
-      d_min, d_max: the clearance band; min_angle_deg: the curvature threshold Θ.
-      n_init: initial control points (5 for terrain 1, 8 for terrain 2: the tables' values).
-      min_points, max_points: the control-point range (paper: minimum 5).
-      samples: curve samples S of the cost.
-      ga_overrides: further :class:`~jaxpath.ga.GASettings` fields for this terrain (the
-        paper's ``k`` and ``ε`` of the update mutation are terrain-specific), as a mapping.
-    """
-
-    name: str
-    title: str
-    generator: str
-    generator_kwargs: Any
-    seed: int
-    source_xy: tuple[float, float] = (2.0, 2.0)
-    destination_xy: tuple[float, float] = (125.0, 125.0)
-    endpoint_altitude: float = 15.0
-    d_min: float = 5.0
-    d_max: float = 30.0
-    min_angle_deg: float = 120.0
-    n_init: int = 5
-    min_points: int = 5
-    max_points: int = 16
-    samples: int = 100
-    ga_overrides: Any = ()
-
-    def __post_init__(self) -> None:
-        if self.generator not in _GENERATORS:
-            raise ValueError(f"PaperSetup.generator={self.generator!r}: expected one of "
-                             f"{tuple(_GENERATORS)}")
-        for name in ("generator_kwargs", "ga_overrides"):
-            v = getattr(self, name)
-            items = v.items() if isinstance(v, Mapping) else v
-            object.__setattr__(self, name, tuple(sorted((str(k), x) for k, x in items)))
-        if "seed" in dict(self.generator_kwargs):
-            raise ValueError("PaperSetup: give the generator's seed as `seed`, not in kwargs")
-        if not self.min_points <= self.n_init <= self.max_points:
-            raise ValueError(f"PaperSetup.n_init={self.n_init} outside "
-                             f"[{self.min_points}, {self.max_points}]")
-
-    def terrain(self) -> Terrain:
-        """Generate this setup's terrain (deterministic in ``seed``)."""
-        return _GENERATORS[self.generator](seed=self.seed, **dict(self.generator_kwargs))
-
-    def endpoints(self, terrain: Terrain | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Source and destination ``(3,)``: the given ``(x, y)`` at ``endpoint_altitude``
-        above the (bilinear) ground."""
-        t = self.terrain() if terrain is None else terrain
-        out = []
-        for x, y in (self.source_xy, self.destination_xy):
-            out.append(np.array([x, y, float(t.height(x, y)) + self.endpoint_altitude],
-                                np.float64))
-        return out[0], out[1]
-
-    def cost_settings(self, normalisation: str = "population", **changes) -> CostSettings:
-        """The cost settings of this terrain (population normalisation, as the tables)."""
-        cs = CostSettings(d_min=self.d_min, d_max=self.d_max, min_angle_deg=self.min_angle_deg,
-                          samples=self.samples, normalisation=normalisation,
-                          min_points=self.min_points, max_points=self.max_points)
-        return cs.replace(**changes) if changes else cs
-
-    def ga_settings(self, scale: Scale, **changes) -> GASettings:
-        """GA settings at ``scale`` with this terrain's ``n_init`` and overrides."""
-        gs = GASettings(population=scale.population, generations=scale.generations,
-                        n_init=self.n_init, **dict(self.ga_overrides))
-        return gs.replace(**changes) if changes else gs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,54 +103,6 @@ FULL = Scale(population=200, generations=1000, seeds=10, sweep=tuple(range(5, 12
 #: tables need anyway (each further point is one more compiled program, ~10 s on 2 cores).
 QUICK = Scale(population=40, generations=200, seeds=2, sweep=(5, 8))
 
-VECTORISED_COST: Mapping[str, Any] = MappingProxyType({"samples": 100, "margin": 2.5})
-"""jaxpath's vectorised mode, cost side (``CostSettings`` fields): the paper's S = 100 and a
-2.5-unit margin inside the band, so that paths feasible at S stay feasible between samples."""
-
-VECTORISED_GA: Mapping[str, Any] = MappingProxyType({
-    "offspring_pairs": 12, "strategy": "random_insert_delete_update",
-    "ranking": "feasible_first", "mutation_rate": 0.3, "smooth_rate": 0.5})
-"""jaxpath's vectorised mode, GA side (``GASettings`` fields): λ = 12 pairs a generation,
-insert/delete/update at rate 0.3 with half the mutations smoothing, feasible-first ranking.
-``scripts/quality.py`` measures it against the paper's mode (README, "Results")."""
-
-#: The two terrains of section 4. Tune here, in one place.
-PAPER_SETUPS: tuple[PaperSetup, ...] = (
-    PaperSetup(
-        name="terrain1",
-        title="Terrain 1 (midpoint displacement)",
-        generator="midpoint",
-        generator_kwargs={"size": 128, "roughness": 2.0, "height_range": 100.0},
-        seed=11,
-        source_xy=(2.0, 2.0),
-        destination_xy=(125.0, 125.0),
-        endpoint_altitude=15.0,
-        d_min=5.0,
-        d_max=30.0,
-        min_angle_deg=120.0,
-        n_init=5,
-        min_points=5,
-        max_points=16,
-    ),
-    PaperSetup(
-        name="terrain2",
-        title="Terrain 2 (hill)",
-        generator="hill",
-        generator_kwargs={"size": 128, "iterations": 100, "min_radius": 10, "max_radius": 40,
-                          "height_range": 100.0},
-        seed=3,
-        source_xy=(2.0, 2.0),
-        destination_xy=(125.0, 125.0),
-        endpoint_altitude=15.0,
-        d_min=5.0,
-        d_max=30.0,
-        min_angle_deg=120.0,
-        n_init=8,
-        min_points=5,
-        max_points=16,
-    ),
-)
-
 #: The paper's tables 1-2: ``{terrain: {strategy: (minimum cost, average cost)}}`` over 10
 #: seeds at 1000 generations ("smart insert/delete" is ``threshold_insert_delete``).
 PAPER_TABLES: dict[str, dict[str, tuple[float, float]]] = {
@@ -258,13 +130,7 @@ STRATEGY_LABELS = {
 
 
 def _setup(name_or_setup: str | PaperSetup) -> PaperSetup:
-    if isinstance(name_or_setup, PaperSetup):
-        return name_or_setup
-    for s in PAPER_SETUPS:
-        if s.name == name_or_setup:
-            return s
-    raise ValueError(f"unknown setup {name_or_setup!r}; expected one of "
-                     f"{[s.name for s in PAPER_SETUPS]}")
+    return paper_setup(name_or_setup)
 
 
 def paper_terrains(quick: bool = False) -> dict[str, Terrain]:

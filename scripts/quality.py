@@ -1,15 +1,16 @@
 """Issue-3 quality check: feasibility on the dense re-check, length and wall time, paper mode
-against jaxpath's vectorised mode.
+against jaxpath's safe mode.
 
     python scripts/quality.py [--runs 20] [--generations 1000] [--json]
 
-Both modes plan on the paper's hill terrain (``jaxpath.experiments.PAPER_SETUPS`` terrain 2,
+Both modes plan on the paper's hill terrain (``jaxpath.presets.PAPER_SETUPS`` terrain 2,
 128 x 128) from (2, 2) to (125, 125), endpoints mid-band (17.5 above the ground), with the
-paper's d_min 5, d_max 30, angle 120 and 5..16 control points:
+setup's d_min 5, d_max 30, angle 120, S = 100, 5..16 control points and n_init 8:
 
-* paper mode: population 200, λ = 1, ``update``, weighted ranking, S = 100, no margin;
-* vectorised mode: ``jaxpath.experiments.VECTORISED_COST`` and ``VECTORISED_GA`` (λ = 12,
-  feasible-first ranking, smoothing, S = 100, a 2.5-unit margin).
+* paper mode: ``jaxpath.presets.PAPER_COST`` and ``PAPER_GA`` (population 200, λ = 1,
+  ``update``, weighted ranking, no margin);
+* safe mode: ``jaxpath.presets.SAFE_COST`` and ``SAFE_GA`` (λ = 12, feasible-first ranking,
+  smoothing, a 2.5-unit margin).
 
 Each mode runs two batches of ``--runs`` seeds: seeds 0.. (the first call, compile
 included) and the next ``--runs`` seeds (warm: the same compiled program). "Shortest
@@ -26,32 +27,29 @@ import time
 import numpy as np
 
 import jaxpath
-from jaxpath.compiler import use_host_devices
-from jaxpath.experiments import PAPER_SETUPS, VECTORISED_COST, VECTORISED_GA, paper_terrains
+from jaxpath.backend import use_host_devices
+from jaxpath.presets import MODES, paper_setup
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--generations", type=int, default=1000)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     use_host_devices()  # as `jaxpath reproduce`: the runs side by side on every core
 
-    setup = PAPER_SETUPS[1]
-    terrain = paper_terrains()[setup.name]
+    setup = paper_setup("terrain2")
+    terrain = setup.terrain()
     h = terrain.height
     src = (2.0, 2.0, float(h(2.0, 2.0)) + 17.5)
     dst = (125.0, 125.0, float(h(125.0, 125.0)) + 17.5)
-    base = dict(d_min=5.0, d_max=30.0, min_angle_deg=120.0, min_points=5, max_points=16)
+    base = setup.cost_overrides()  # the band, the angle, S = 100, 5..16 control points
     gen = dict(generations=a.generations, n_init=setup.n_init)
-    modes = {
-        "paper (λ=1)": (jaxpath.CostSettings(**base, samples=100),
-                        jaxpath.GASettings(**gen, strategy="update")),
-        f"vectorised (λ={VECTORISED_GA['offspring_pairs']})": (
-            jaxpath.CostSettings(**base, **VECTORISED_COST),
-            jaxpath.GASettings(**gen, **VECTORISED_GA)),
-    }
+    modes = {}
+    for mode in ("paper", "safe"):
+        cost, ga = MODES[mode]
+        modes[f"{mode} (λ={ga.offspring_pairs})"] = (cost.replace(**base), ga.replace(**gen))
     results: dict[str, list[tuple[jaxpath.Result, float]]] = {}
     for name, (cs, gs) in modes.items():
         results[name] = []

@@ -23,7 +23,7 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(
-        prog="reproduce_paper.py",
+        prog="reproduce_paper.py", allow_abbrev=False,
         description="Reproduce the paper's section-4 figures and tables with jaxpath.",
     )
     parser.add_argument("--quick", action="store_true",
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a source checkout
         from jaxpath.experiments import reproduce
-    from jaxpath.compiler import use_host_devices
+    from jaxpath.backend import use_host_devices
 
     use_host_devices()  # the runs side by side on every core, as `jaxpath reproduce` does
     reproduce(args.out, quick=args.quick, progress=args.progress)

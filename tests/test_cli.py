@@ -1,4 +1,4 @@
-"""The ``jaxpath`` command line (``plan``, ``reproduce``, ``bench``), in-process and installed.
+"""The ``jaxpath`` command line (``plan``, ``reproduce``), in-process and installed.
 
 Every planning test uses one small problem (33 x 33 terrain, population 20, 20 generations,
 S = 32, 2 seeds) with identical settings, so the compiled program is shared between them.
@@ -6,6 +6,7 @@ S = 32, 2 seeds) with identical settings, so the compiled program is shared betw
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import csv
 import dataclasses
@@ -22,7 +23,7 @@ import numpy as np
 import pytest
 
 import jaxpath
-from jaxpath import cli
+from jaxpath import cli, presets
 
 SETTINGS = ["--population", "20", "--generations", "20", "--samples", "32", "--seeds", "2",
             "--n-init", "6"]
@@ -105,7 +106,7 @@ def _check_outputs(out: Path, terrain: jaxpath.Terrain) -> jaxpath.Result:
 
 def test_plan_generated_terrain(planned):
     out, stdout, stderr = planned
-    r = _check_outputs(out, cli.default_setup("hill", size=33).terrain)
+    r = _check_outputs(out, presets.default_setup("hill", size=33).terrain)
     assert "generation 20/20" in stderr  # progress is on by default
     assert "feasible:" in stdout and "length" in stdout and "control points" in stdout
     for name in FILES:
@@ -164,27 +165,56 @@ def test_config_honoured_and_flags_override(tmp_path):
     assert eff["ga"]["mutation_rate"] == "none"  # flag over file, None
     assert eff["ga"]["generations"] == 7
     assert eff["ga"]["strategy"] == "threshold_insert_delete"
-    terrain = cli.default_setup("midpoint", size=33).terrain
+    terrain = presets.default_setup("midpoint", size=33).terrain
     z = float(terrain.height(2, 2)) + 20
     np.testing.assert_allclose(eff["plan"]["source"], [2, 2, z], atol=1e-4)
 
 
-def test_mode_sets_the_defaults_and_flags_override_it():
-    from jaxpath.experiments import VECTORISED_COST, VECTORISED_GA
+def _as_toml(section: str, settings) -> dict:
+    """``settings`` as ``--dry-run`` prints it (``"none"`` for None, lists for tuples)."""
+    return tomllib.loads(cli.to_toml({section: dataclasses.asdict(settings)}))[section]
 
+
+def test_mode_sets_the_defaults_and_flags_override_it():
     modes = {}
-    for mode in ("vectorised", "paper"):
+    for mode in ("safe", "paper", "vectorised"):  # vectorised: the old name of safe
         rc, stdout, stderr = _main(["plan", "--mode", mode, "--dry-run", "--size", "33"])
         assert rc == 0, stderr
         modes[mode] = tomllib.loads(stdout)
-    vec, paper = modes["vectorised"], modes["paper"]
-    assert vec["plan"]["mode"] == "vectorised"
-    assert {k: vec["cost"][k] for k in VECTORISED_COST} == dict(VECTORISED_COST)
-    assert {k: vec["ga"][k] for k in VECTORISED_GA} == dict(VECTORISED_GA)
+    rc, stdout, stderr = _main(["plan", "--dry-run", "--size", "33"])
+    assert rc == 0, stderr
+    assert tomllib.loads(stdout) == modes["safe"]  # the default mode
+    assert modes["vectorised"] == modes["safe"] and modes["safe"]["plan"]["mode"] == "safe"
+    setup = presets.default_setup("hill", size=33)
+    for mode, (cost, ga) in presets.MODES.items():
+        eff = modes[mode]
+        assert eff["plan"]["mode"] == mode
+        # The mode's presets with the terrain setup's overrides (n_init 8 on the hill).
+        assert eff["cost"] == _as_toml("cost", cost.replace(**setup.cost))
+        assert eff["ga"] == _as_toml("ga", ga.replace(**setup.ga))
+        assert eff["ga"]["n_init"] == 8
+    safe, paper = modes["safe"], modes["paper"]
+    assert safe["cost"]["margin"] == 2.5 and safe["ga"]["offspring_pairs"] == 12
     assert paper["cost"]["margin"] == 0.0 and paper["ga"]["offspring_pairs"] == 1
     assert paper["ga"]["ranking"] == "weighted" and paper["ga"]["strategy"] == "update"
     rc, stdout, _ = _main(["plan", "--dry-run", "--size", "33", "--margin", "1"])
     assert tomllib.loads(stdout)["cost"]["margin"] == 1.0  # a flag over the mode
+
+
+def test_help_shows_both_modes_defaults():
+    """``plan --help`` states each setting's default in the default (safe) mode and, where
+    it differs, in the paper mode; the terrain setup's n_init per terrain."""
+    rc, stdout, _ = _main(["plan", "--help"])
+    assert rc == 0
+    text = " ".join(stdout.split())
+    assert presets.SAFE_COST.margin == 2.5 and presets.SAFE_GA.offspring_pairs == 12
+    assert "[default: safe 12, paper 1]" in text  # --offspring-pairs
+    assert "[default: safe 2.5, paper 0.0]" in text  # --margin
+    assert "[default: safe feasible_first, paper weighted]" in text  # --ranking
+    assert "[default: safe 0.3, paper none]" in text  # --mutation-rate
+    assert "[default: 200]" in text and "[default: 1000]" in text  # the same in both
+    assert "[default: 8 on the hill terrain (the default); 5 on the midpoint terrain" in text
+    assert "--mode safe|paper" in text and "'safe' (the default)" in text
 
 
 def test_every_settings_field_is_a_flag():
@@ -198,7 +228,7 @@ def test_every_settings_field_is_a_flag():
         assert flag in stdout
 
 
-@pytest.mark.parametrize("argv", [[], ["plan"], ["reproduce"], ["bench"]])
+@pytest.mark.parametrize("argv", [[], ["plan"], ["reproduce"]])
 def test_help_exits_zero(argv):
     rc, stdout, _ = _main([*argv, "--help"])
     assert rc == 0
@@ -221,6 +251,10 @@ BAD_TOML = "[ga]\npopulation = = 3\n"
     (["--terrain", "midpoint", "--size", "30"], "midpoint size"),
     (["--nonsense"], "unrecognized"),
     (["--mode", "fast"], "--mode"),
+    (["--seeds", "0"], "argument --seeds: must be an integer >= 1, got 0"),
+    (["--seeds", "-3"], "argument --seeds: must be an integer >= 1, got -3"),
+    (["--first-seed", "-1"], "argument --first-seed: must be an integer >= 0, got -1"),
+    (["--terrain", "{tmp}/dem.npz", "--terrain-seed", "3"], "--terrain-seed applies to"),
 ])
 def test_bad_arguments_one_line(tmp_path, capsys, extra, needle):
     (tmp_path / "bad.toml").write_text(BAD_TOML)
@@ -235,6 +269,48 @@ def test_bad_arguments_one_line(tmp_path, capsys, extra, needle):
     assert lines[0].startswith("jaxpath: error: ") and needle in lines[0]
     assert "Traceback" not in captured.err + captured.out
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, flag, hint", [
+    (["plan", "--to", "3"], "--to", "--tournament"),  # not taken for --tournament
+    (["plan", "--generation", "5"], "--generation", "--generations"),
+    (["plan", "--gen=5"], "--gen", "--generations"),
+    (["plan", "--pop", "20"], "--pop", "--population"),
+    (["reproduce", "--qui"], "--qui", "--quick"),
+])
+def test_abbreviations_are_refused(capsys, tmp_path, argv, flag, hint):
+    """No flag is taken for a longer one it abbreviates (allow_abbrev=False): the message
+    names the unknown flag, the flag meant and the subcommand's help, and exits 2."""
+    rc = cli.main([*argv, "--dry-run"] if argv[0] == "plan" else argv)
+    err = capsys.readouterr().err
+    assert rc == 2
+    (line,) = err.strip().splitlines()
+    assert line.startswith("jaxpath: error: unrecognized arguments: ")
+    assert f"{flag}: did you mean {hint}?" in line
+    assert line.endswith(f"(see 'jaxpath {argv[0]} --help')")
+
+
+def test_every_parser_refuses_abbreviations():
+    parser = cli.build_parser()
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    parsers = [parser, *(p for a in subs for p in a.choices.values())]
+    assert {p.prog for p in parsers} == {"jaxpath", "jaxpath plan", "jaxpath reproduce"}
+    assert all(p.allow_abbrev is False for p in parsers)
+
+
+@pytest.mark.parametrize("command", ["plan", "reproduce"])
+def test_an_unknown_flag_points_to_the_commands_help(capsys, command):
+    rc = cli.main([command, "--no-such-flag", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err == ("jaxpath: error: unrecognized arguments: --no-such-flag 1 (see "
+                   f"'jaxpath {command} --help')\n")
+
+
+def test_bench_is_not_a_command(capsys):
+    assert cli.main(["bench", "--help"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'bench'" in err and err.count("\n") == 1
 
 
 def test_library_errors_during_the_run_are_one_line(monkeypatch, tmp_path, capsys):
@@ -270,83 +346,6 @@ def test_reproduce_forwards(monkeypatch, tmp_path, capsys):
     assert calls[-1] == (Path("out/reproduce"), False, True)
 
 
-def test_bench_quick_cost_json(capsys):
-    rc = cli.main(["bench", "--quick", "--only", "cost", "--json", "--n", "32",
-                   "--min-time", "0.01"])
-    captured = capsys.readouterr()
-    assert rc == 0, captured.err
-    report = json.loads(captured.out)
-    assert {"machine", "cost", "quick", "jaxpath_version"} <= set(report)
-    assert "ga" not in report
-    for key in ("jax_version", "device", "cpu_count", "platform", "backend"):
-        assert key in report["machine"]
-    (row,) = report["cost"]["rows"]
-    assert row["n"] == 32 and row["samples"] == 100 and row["neighbourhood"] == 1
-    for key in ("jax_evaluate_per_s", "jax_kernel_per_s", "numpy_per_s", "speedup"):
-        assert row[key] > 0
-    assert row["agree"] and row["max_abs_cost_diff"] <= 1e-3
-    assert row["timing"]["numpy"]["repeats"] >= 5
-
-
-def _fake_cost_row(n=4096, samples=100, side=128, rate=1e5):
-    return {"n": n, "samples": samples, "neighbourhood": 1, "terrain_shape": [side, side],
-            "jax_evaluate_per_s": rate, "jax_kernel_per_s": 2 * rate, "numpy_per_s": rate / 8,
-            "speedup": 8.0, "speedup_kernel": 16.0, "agree": True, "max_abs_cost_diff": 0.0}
-
-
-def test_bench_scaling_files_and_targets_table(tmp_path):
-    """The scaling files and the targets table, from made-up numbers (no timing here)."""
-    from jaxpath import bench
-
-    ga = [{"runs": r, "population": 64, "generations": 20, "first_s": 10.0 + r / 100,
-           "warm_s": r / 100, "generation_runs_per_s": 2000.0} for r in (1, 4, 16)]
-    scaling = {"quick": False, "settings": dict(bench.SCALING_FULL),
-               "cost_vs_n": [_fake_cost_row(n=n) for n in (256, 1024, 4096)],
-               "cost_vs_samples": [_fake_cost_row(samples=s) for s in (50, 100)],
-               "cost_vs_terrain": [_fake_cost_row(side=s) for s in (128, 512)],
-               "ga_vs_seeds": ga, "load_average": [[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]]}
-    files = bench.write_scaling(scaling, tmp_path / "b", {"jax_version": "x", "device": "cpu"})
-    assert json.loads(Path(files["json"]).read_text())["ga_vs_seeds"][2]["runs"] == 16
-    assert Path(files["png"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["scaling.json",
-                                                                  "scaling.png"]
-    row = bench._target("a1", "cost", 6e5, 5e5, ">=", "paths/s", "N=4096")
-    assert row["pass"] is True
-    assert bench._target("b3", "rss", 2e9, 1.5e9, "<", "bytes", "grid")["pass"] is False
-    child = {"import_s": 1.0, "scan_programs": 2,
-             "terrains": [{"name": "terrain1", "run_s": 3.0, "n_init": 5}]}
-    proc = {"wall_s": 9.0, "peak_rss_bytes": 1e9, "child": child}
-    lin = {k: {"runs": r, "population": p, "warm_s": 1.0}
-           for k, r, p in (("base", 8, 200), ("seeds_x2", 16, 200),
-                           ("population_half", 8, 100))}
-    targets = {
-        "quick": False, "load_average": [[1.0] * 3, [2.0] * 3],
-        "rows": [row, bench._target("b3", "rss", 1e9, 1.5e9, "<", "bytes", "grid",
-                                    per_process={"cold": 1e9}),
-                 bench._target("c", "compile", 3.0, 2.0, "<=", "s", "t1",
-                               ga_first_minus_warm_s=None)],
-        "grid": {"cold": proc, "cache_fill": proc, "cached": proc, "jax_cache_only": proc,
-                 "cache_bytes": 1e6},
-        "compile": {"lower_s": 1.0, "compile_s": 2.0, "init_s": 1.0},
-        "linear": {"repeats": 3, **lin}}
-    row.update(kernel=1e6, numpy=1e4)
-    targets["rows"].append({**row, "id": "a2", "kernel": 20.0, "unit": "x"})
-    machine = {"jax_version": "x", "device": "cpu", "backend": "cpu", "cpu_usable": 2,
-               "cpu_count": 2, "platform": "p"}
-    text = bench.format_table({"jaxpath_version": "0", "quick": False, "machine": machine,
-                               "targets": targets, "scaling": {**scaling, "files": files}})
-    lines = text.splitlines()
-    assert any(ln.startswith("a1 ") and " pass " in ln for ln in lines)
-    assert any(ln.startswith("c ") and " FAIL " in ln for ln in lines)
-    assert "GA wall time vs seeds" in text
-
-
-def test_bench_bad_argument(capsys):
-    assert cli.main(["bench", "--only", "everything"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("jaxpath: error:")
-
-
 def test_console_script_help():
     exe = shutil.which("jaxpath")
     if exe is None:
@@ -357,7 +356,7 @@ def test_console_script_help():
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     p = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120, env=env)
     assert p.returncode == 0, p.stderr
-    assert "plan" in p.stdout and "reproduce" in p.stdout and "bench" in p.stdout
+    assert "plan" in p.stdout and "reproduce" in p.stdout and "bench" not in p.stdout
     p = subprocess.run([exe, "plan", "--strategy", "nope"], capture_output=True, text=True,
                        timeout=120, env=env)
     assert p.returncode == 2
@@ -384,33 +383,13 @@ def test_plan_fills_the_compilation_cache_and_reuses_it(tmp_path):
         assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text()
 
 
-def test_an_unwritable_cache_folder_warns_and_plans_without_it(tmp_path, monkeypatch):
-    import jax
-
-    from jaxpath import compiler
-
-    before = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", None)
-    try:
-        blocker = tmp_path / "file"
-        blocker.write_text("not a folder")
-        monkeypatch.setenv("JAXPATH_CACHE_DIR", str(blocker / "cache"))
-        with pytest.warns(UserWarning, match="no compilation cache"):
-            assert compiler.use_cache() is None
-        assert jax.config.jax_compilation_cache_dir is None
-        monkeypatch.setenv("JAXPATH_CACHE_DIR", "")
-        assert compiler.use_cache() is None  # off
-    finally:
-        jax.config.update("jax_compilation_cache_dir", before)
-
-
 def test_use_host_devices_splits_the_cpu_only_before_jax_starts(monkeypatch):
     import jax
 
-    from jaxpath import compiler
+    from jaxpath import backend
 
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": ""}
-    code = ("from jaxpath.compiler import use_host_devices as u; import jax; "
+    code = ("from jaxpath.backend import use_host_devices as u; import jax; "
             "print(u(3), u(5), jax.device_count(), u())")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=120, env=env)
@@ -418,10 +397,10 @@ def test_use_host_devices_splits_the_cpu_only_before_jax_starts(monkeypatch):
     assert p.stdout.split() == ["3", "3", "3", "3"]  # set once, then kept; in effect
     jax.devices()  # this process has started its backends: nothing changes any more
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false")
-    assert compiler.use_host_devices(4) is None
+    assert backend.use_host_devices(4) is None
     assert os.environ["XLA_FLAGS"] == "--xla_cpu_enable_fast_math=false"
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=6")
-    assert compiler.use_host_devices() == 6  # the user's count stands
+    assert backend.use_host_devices() == 6  # the user's count stands
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match=f"count={bad!r}"):
-            compiler.use_host_devices(bad)
+            backend.use_host_devices(bad)

@@ -1,8 +1,10 @@
-"""Tests for jaxpath.experiments and scripts/reproduce_paper.py (one shared quick run)."""
+"""Tests for jaxpath.experiments, the paper's presets it runs (jaxpath.presets) and
+scripts/reproduce_paper.py (one shared quick run)."""
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -16,6 +18,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from jaxpath import experiments as ex  # noqa: E402
+from jaxpath import presets  # noqa: E402
 from jaxpath.ga import STRATEGIES  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,21 +52,78 @@ def _markdown_tables(text: str) -> list[list[list[str]]]:
 
 
 def test_setups_in_one_place():
-    names = [s.name for s in ex.PAPER_SETUPS]
+    # The setups are presets (data); experiments runs them and re-exports the same objects.
+    assert ex.PAPER_SETUPS is presets.PAPER_SETUPS and ex.PaperSetup is presets.PaperSetup
+    names = [s.name for s in presets.PAPER_SETUPS]
     assert names == ["terrain1", "terrain2"]
-    t1, t2 = ex.PAPER_SETUPS
+    t1, t2 = presets.PAPER_SETUPS
     assert (t1.generator, t1.n_init, t2.generator, t2.n_init) == ("midpoint", 5, "hill", 8)
-    for s in ex.PAPER_SETUPS:
+    assert presets.paper_setup("terrain2") is presets.paper_setup("hill") is t2
+    for s in presets.PAPER_SETUPS:
         assert (s.d_min, s.d_max, s.min_angle_deg, s.min_points) == (5.0, 30.0, 120.0, 5)
         cs = s.cost_settings()
         assert cs.normalisation == "population" and cs.max_points == s.max_points
         assert s.ga_settings(ex.QUICK).n_init == s.n_init
         hash(s)  # frozen and hashable, kwargs included
     with pytest.raises(ValueError, match="generator"):
-        ex.PaperSetup(name="x", title="x", generator="nope", generator_kwargs={}, seed=0)
+        presets.PaperSetup(name="x", title="x", generator="nope", generator_kwargs={}, seed=0)
     with pytest.raises(ValueError, match="n_init"):
-        ex.PaperSetup(name="x", title="x", generator="hill", generator_kwargs={}, seed=0,
-                      n_init=20)
+        presets.PaperSetup(name="x", title="x", generator="hill", generator_kwargs={}, seed=0,
+                           n_init=20)
+    with pytest.raises(ValueError, match="unknown setup"):
+        presets.paper_setup("terrain3")
+
+
+def test_experiments_run_the_paper_mode():
+    """A setup's settings are the paper mode's presets with the terrain's own fields (and
+    the scale's sizes); nothing else changes."""
+    for s in presets.PAPER_SETUPS:
+        assert s.cost_settings("bounds") == presets.PAPER_COST.replace(**s.cost_overrides())
+        assert s.cost_settings(d_min=4.0).d_min == 4.0
+        gs = s.ga_settings(ex.FULL)
+        assert gs == presets.PAPER_GA.replace(n_init=s.n_init, **dict(s.ga_overrides))
+        assert s.ga_settings() == gs  # FULL is the paper's scale: the GA's defaults
+        assert s.ga_settings(ex.QUICK, n_init=6) == gs.replace(
+            population=ex.QUICK.population, generations=ex.QUICK.generations, n_init=6)
+
+
+def test_modes_are_frozen_presets():
+    CostSettings, GASettings = type(presets.PAPER_COST), type(presets.PAPER_GA)
+    assert set(presets.MODES) == {"safe", "paper"} and presets.DEFAULT_MODE == "safe"
+    assert presets.MODES["safe"] == (presets.SAFE_COST, presets.SAFE_GA)
+    assert presets.MODES["paper"] == (presets.PAPER_COST, presets.PAPER_GA)
+    assert presets.PAPER_COST == CostSettings() and presets.PAPER_GA == GASettings()
+    assert presets.SAFE_COST == CostSettings(samples=100, margin=2.5)
+    assert presets.SAFE_GA == GASettings(
+        offspring_pairs=12, strategy="random_insert_delete_update", ranking="feasible_first",
+        mutation_rate=0.3, smooth_rate=0.5)
+    with pytest.raises(TypeError):
+        presets.MODES["fast"] = presets.MODES["safe"]  # read-only
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        presets.SAFE_GA.population = 3
+    assert presets.SAFE_GA.replace(population=50).population == 50
+
+
+def test_default_setup():
+    """The command line's default problem: the paper's terrain 2 and its endpoints at the
+    paper's size; 2 cells in from the corners otherwise; the setup's overrides."""
+    t2 = presets.paper_setup("hill")
+    d = presets.default_setup()
+    np.testing.assert_array_equal(np.asarray(d.terrain.heights),
+                                  np.asarray(t2.terrain().heights))
+    src, dst = t2.endpoints(d.terrain)
+    np.testing.assert_allclose(d.source, src, rtol=1e-6)
+    np.testing.assert_allclose(d.destination, dst, rtol=1e-6)
+    assert d.ga == {"n_init": 8} and d.cost["d_max"] == 30.0
+    cost, ga = d.settings("safe")
+    assert (cost.margin, ga.n_init, ga.offspring_pairs) == (2.5, 8, 12)
+    assert d.settings("paper").ga == presets.PAPER_GA.replace(n_init=8)
+    small = presets.default_setup("midpoint", size=33, altitude=20.0)
+    assert small.terrain.shape == (33, 33) and small.ga == {"n_init": 5}
+    assert small.source[:2] == (2.0, 2.0) and small.destination[:2] == (30.0, 30.0)
+    assert small.source[2] == pytest.approx(float(small.terrain.height(2.0, 2.0)) + 20.0)
+    with pytest.raises(ValueError, match="generated terrains"):
+        presets.default_setup("dem.npz", size=33)
 
 
 def test_paper_terrains():

@@ -4,6 +4,8 @@
 ("Costs"), vectorised over individuals and curve samples with plain NumPy in float32, so
 that ``scripts/bench.py`` can compare the float32 JAX implementation against an honest
 CPU baseline. It is tested against the float64 per-path oracle in ``tests/reference.py``.
+It is a benchmark's module, not the library's: it lives beside ``scripts/bench.py``, which
+imports it from this folder (as tests do, with ``scripts/`` on ``sys.path``).
 
 Definitions (the same as the oracle):
 

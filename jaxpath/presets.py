@@ -1,0 +1,369 @@
+"""Named settings: the planner's modes, the paper's terrains and the default problem.
+
+Everything here is data (frozen settings objects and setups); the code that runs it lives
+elsewhere (:func:`jaxpath.run`, :mod:`jaxpath.experiments`, the command line, the
+benchmarks), and this module imports only the settings and the terrain generators.
+
+Modes (:data:`MODES`), each a :class:`Mode` of frozen :class:`~jaxpath.CostSettings` and
+:class:`~jaxpath.GASettings` (change a field with ``.replace(...)``):
+
+* ``"safe"`` (:data:`SAFE_COST`, :data:`SAFE_GA`; the command line's default): λ = 12
+  offspring pairs a generation, random insert/delete/update at rate 0.3 with half the
+  mutations smoothing, feasible-first ranking, S = 100 samples and a 2.5-unit margin inside
+  the clearance band, so that paths feasible at S stay feasible between the samples
+  (``scripts/quality.py`` measures it against the paper's mode);
+* ``"paper"`` (:data:`PAPER_COST`, :data:`PAPER_GA`): the paper's steady-state GA, the
+  library's defaults (λ = 1, ``update`` mutation, weighted ranking, no margin).
+
+The paper's terrains (:data:`PAPER_SETUPS`, section 4 of Hasircioglu et al. 2008): terrain 1
+(midpoint displacement) and terrain 2 (hill), each a :class:`PaperSetup` with its endpoints,
+clearance band, angle threshold and initial control points. :mod:`jaxpath.experiments`
+runs them.
+
+The default problem (:func:`default_setup`): the problem ``jaxpath plan`` solves without
+arguments, a generated terrain (the paper's terrain 2 by default) or a heightmap file with
+default endpoints, as a :class:`PlanSetup`.
+
+Example:
+  >>> from jaxpath import presets
+  >>> cost, ga = presets.MODES["safe"]
+  >>> ga.offspring_pairs, cost.margin
+  (12, 2.5)
+  >>> presets.PAPER_GA.replace(population=50).population
+  50
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from jaxpath import terrain as _terrain
+from jaxpath.costs import CostSettings
+from jaxpath.ga import GASettings
+
+__all__ = [
+    "DEFAULT_MODE",
+    "MODES",
+    "PAPER_COST",
+    "PAPER_GA",
+    "PAPER_SETUPS",
+    "SAFE_COST",
+    "SAFE_GA",
+    "PlanSetup",
+    "Mode",
+    "PaperSetup",
+    "default_setup",
+    "paper_setup",
+]
+
+
+# ------------------------------------------------------------------------------ modes
+
+
+class Mode(NamedTuple):
+    """A planner mode: the cost and the GA settings (unpacks as ``cost, ga``)."""
+
+    cost: CostSettings
+    ga: GASettings
+
+
+SAFE_COST = CostSettings(samples=100, margin=2.5)
+"""Safe mode, cost side: the paper's S = 100 and a 2.5-unit margin inside the band, so that
+paths feasible at S samples stay feasible between them."""
+
+SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
+                     ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5)
+"""Safe mode, GA side: λ = 12 pairs a generation, insert/delete/update at rate 0.3 with
+half the mutations smoothing, feasible-first ranking."""
+
+PAPER_COST = CostSettings()
+"""The paper's cost settings (the library's defaults)."""
+
+PAPER_GA = GASettings()
+"""The paper's steady-state GA (the library's defaults: λ = 1, ``update``, weighted)."""
+
+#: The modes by name: ``{"safe": Mode(SAFE_COST, SAFE_GA), "paper": Mode(PAPER_COST,
+#: PAPER_GA)}`` (read-only).
+MODES: Mapping[str, Mode] = MappingProxyType({
+    "safe": Mode(SAFE_COST, SAFE_GA),
+    "paper": Mode(PAPER_COST, PAPER_GA),
+})
+
+#: The command line's default mode.
+DEFAULT_MODE = "safe"
+
+
+# ------------------------------------------------------------------------------ the paper
+
+_GENERATORS = {"midpoint": _terrain.midpoint, "hill": _terrain.hill}
+
+
+class _Scale(Protocol):
+    population: int
+    generations: int
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperSetup:
+    """One terrain of the paper's experiments and everything a run on it needs.
+
+    Attributes:
+      name: short key (``"terrain1"``), used in file names and tables.
+      title: human-readable name for figures.
+      generator: ``"midpoint"`` or ``"hill"`` (:mod:`jaxpath.terrain`).
+      generator_kwargs: the generator's arguments except ``seed`` (a mapping; stored as
+        sorted ``(key, value)`` pairs so the setup stays hashable).
+      seed: the generator's seed.
+      source_xy, destination_xy: world ``(x, y)`` of the endpoints.
+      endpoint_altitude: height of both endpoints above the ground below them.
+      d_min, d_max: the clearance band; min_angle_deg: the curvature threshold Θ.
+      n_init: initial control points (5 for terrain 1, 8 for terrain 2: the tables' values).
+      min_points, max_points: the control-point range (paper: minimum 5).
+      samples: curve samples S of the cost.
+      ga_overrides: further :class:`~jaxpath.GASettings` fields for this terrain (the
+        paper's ``k`` and ``ε`` of the update mutation are terrain-specific), as a mapping.
+    """
+
+    name: str
+    title: str
+    generator: str
+    generator_kwargs: Any
+    seed: int
+    source_xy: tuple[float, float] = (2.0, 2.0)
+    destination_xy: tuple[float, float] = (125.0, 125.0)
+    endpoint_altitude: float = 15.0
+    d_min: float = 5.0
+    d_max: float = 30.0
+    min_angle_deg: float = 120.0
+    n_init: int = 5
+    min_points: int = 5
+    max_points: int = 16
+    samples: int = 100
+    ga_overrides: Any = ()
+
+    def __post_init__(self) -> None:
+        if self.generator not in _GENERATORS:
+            raise ValueError(f"PaperSetup.generator={self.generator!r}: expected one of "
+                             f"{tuple(_GENERATORS)}")
+        for name in ("generator_kwargs", "ga_overrides"):
+            v = getattr(self, name)
+            items = v.items() if isinstance(v, Mapping) else v
+            object.__setattr__(self, name, tuple(sorted((str(k), x) for k, x in items)))
+        if "seed" in dict(self.generator_kwargs):
+            raise ValueError("PaperSetup: give the generator's seed as `seed`, not in kwargs")
+        if not self.min_points <= self.n_init <= self.max_points:
+            raise ValueError(f"PaperSetup.n_init={self.n_init} outside "
+                             f"[{self.min_points}, {self.max_points}]")
+
+    def terrain(self) -> _terrain.Terrain:
+        """Generate this setup's terrain (deterministic in ``seed``)."""
+        return _GENERATORS[self.generator](seed=self.seed, **dict(self.generator_kwargs))
+
+    def endpoints(self, terrain: _terrain.Terrain | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Source and destination ``(3,)``: the given ``(x, y)`` at ``endpoint_altitude``
+        above the (bilinear) ground."""
+        t = self.terrain() if terrain is None else terrain
+        out = []
+        for x, y in (self.source_xy, self.destination_xy):
+            out.append(np.array([x, y, float(t.height(x, y)) + self.endpoint_altitude],
+                                np.float64))
+        return out[0], out[1]
+
+    def cost_overrides(self) -> dict[str, Any]:
+        """The :class:`~jaxpath.CostSettings` fields this setup sets (band, angle, samples,
+        control-point range)."""
+        return {name: getattr(self, name) for name in
+                ("d_min", "d_max", "min_angle_deg", "samples", "min_points", "max_points")}
+
+    def ga_changes(self) -> dict[str, Any]:
+        """The :class:`~jaxpath.GASettings` fields this setup sets (``n_init`` and
+        :attr:`ga_overrides`)."""
+        return {"n_init": int(self.n_init), **dict(self.ga_overrides)}
+
+    def cost_settings(self, normalisation: str = "population", **changes) -> CostSettings:
+        """The paper's cost settings on this terrain (population normalisation, as the
+        tables)."""
+        return PAPER_COST.replace(**{**self.cost_overrides(), "normalisation": normalisation,
+                                     **changes})
+
+    def ga_settings(self, scale: _Scale | None = None, **changes) -> GASettings:
+        """The paper's GA settings with this terrain's ``n_init`` and overrides, at the
+        population and generations of ``scale`` (an :class:`jaxpath.experiments.Scale`;
+        default the paper's 200 and 1000), then ``changes``."""
+        size = ({} if scale is None else
+                {"population": scale.population, "generations": scale.generations})
+        return PAPER_GA.replace(**{**size, **self.ga_changes(), **changes})
+
+
+#: The two terrains of section 4. Tune here, in one place.
+PAPER_SETUPS: tuple[PaperSetup, ...] = (
+    PaperSetup(
+        name="terrain1",
+        title="Terrain 1 (midpoint displacement)",
+        generator="midpoint",
+        generator_kwargs={"size": 128, "roughness": 2.0, "height_range": 100.0},
+        seed=11,
+        source_xy=(2.0, 2.0),
+        destination_xy=(125.0, 125.0),
+        endpoint_altitude=15.0,
+        d_min=5.0,
+        d_max=30.0,
+        min_angle_deg=120.0,
+        n_init=5,
+        min_points=5,
+        max_points=16,
+    ),
+    PaperSetup(
+        name="terrain2",
+        title="Terrain 2 (hill)",
+        generator="hill",
+        generator_kwargs={"size": 128, "iterations": 100, "min_radius": 10, "max_radius": 40,
+                          "height_range": 100.0},
+        seed=3,
+        source_xy=(2.0, 2.0),
+        destination_xy=(125.0, 125.0),
+        endpoint_altitude=15.0,
+        d_min=5.0,
+        d_max=30.0,
+        min_angle_deg=120.0,
+        n_init=8,
+        min_points=5,
+        max_points=16,
+    ),
+)
+
+
+def paper_setup(key: str | PaperSetup) -> PaperSetup:
+    """The setup named ``key`` (``"terrain1"``, ``"terrain2"``) or generating ``key``
+    (``"midpoint"``, ``"hill"``); a :class:`PaperSetup` is returned as it is."""
+    if isinstance(key, PaperSetup):
+        return key
+    for s in PAPER_SETUPS:
+        if key in (s.name, s.generator):
+            return s
+    raise ValueError(f"unknown setup {key!r}; expected one of "
+                     f"{[s.name for s in PAPER_SETUPS]} or {list(_GENERATORS)}")
+
+
+# ------------------------------------------------------------------------------ the default problem
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanSetup:
+    """A planning problem: a terrain with default endpoints and setting overrides.
+
+    Attributes:
+      terrain: the :class:`~jaxpath.Terrain`.
+      source, destination: ``(3,)`` world points.
+      cost, ga: :class:`~jaxpath.CostSettings` / :class:`~jaxpath.GASettings` fields the
+        terrain's setup sets (e.g. ``n_init``), applied over a mode (:meth:`settings`).
+      description: one line naming the terrain.
+      altitude: height above the ground of the default endpoints.
+      title: a short name for figure titles.
+    """
+
+    terrain: Any
+    source: tuple[float, float, float]
+    destination: tuple[float, float, float]
+    cost: dict[str, Any]
+    ga: dict[str, Any]
+    description: str
+    altitude: float = 15.0
+    title: str = ""
+
+    def settings(self, mode: str | Mode = DEFAULT_MODE) -> Mode:
+        """The ``mode`` (a name of :data:`MODES`, or a :class:`Mode`) with this setup's
+        overrides: ``(CostSettings, GASettings)``."""
+        cost, ga = MODES[mode] if isinstance(mode, str) else mode
+        return Mode(cost.replace(**self.cost), ga.replace(**self.ga))
+
+
+def _grid_point(terrain, ij) -> tuple[float, float]:
+    ox, oy = (float(v) for v in terrain.origin)
+    dx, dy = (float(v) for v in terrain.spacing)
+    return ox + float(ij[0]) * dx, oy + float(ij[1]) * dy
+
+
+def default_setup(
+    terrain: str = "hill",
+    *,
+    size: int | None = None,
+    seed: int | None = None,
+    height_range: float | None = None,
+    spacing: float | None = None,
+    height_scale: float = 1.0,
+    altitude: float | None = None,
+) -> PlanSetup:
+    """The default planning problem: a generated terrain (``"hill"``, the paper's terrain 2;
+    ``"midpoint"``, terrain 1; :data:`PAPER_SETUPS`) or a terrain file
+    (:func:`jaxpath.terrain.load`), with default endpoints.
+
+    A generated terrain is the setup's (128 x 128) unless ``size``, ``seed``,
+    ``height_range`` or ``spacing`` change it; hill radii scale with ``size / 128``, so the
+    landscape keeps its shape. At the setup's size the endpoints are the setup's; otherwise,
+    and on files, they lie 2 cells in from the south-west and north-east corners (the
+    corners of a grid under 6 cells a side). They fly ``altitude`` above the ground
+    (default: the setup's, 15). The setup's band, angle, samples, control points and
+    ``n_init`` are its overrides (:attr:`PlanSetup.cost`, :attr:`PlanSetup.ga`); a file has
+    none.
+
+    Raises:
+      ValueError: ``size``, ``seed`` or ``height_range`` given for a terrain file.
+    """
+    if terrain in _GENERATORS:
+        setup = paper_setup(terrain)
+        kw = dict(setup.generator_kwargs)
+        base_size = int(kw.pop("size", 128))
+        step = float(kw.get("spacing", 1.0))
+        n = base_size if size is None else int(size)
+        kw["seed"] = int(setup.seed) if seed is None else seed
+        if height_range is not None:
+            kw["height_range"] = height_range
+        if spacing is not None:
+            kw["spacing"] = spacing
+        if terrain == "hill" and n != base_size:
+            for r in ("min_radius", "max_radius"):
+                if r in kw:
+                    kw[r] = float(kw[r]) * n / base_size
+        t = _GENERATORS[terrain](size=n, **kw)
+        desc = f"{terrain} {n}x{n} (" + ", ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items())
+        desc += f") [{setup.name}, jaxpath.presets.PAPER_SETUPS]"
+        title = f"{terrain} {n}x{n}, terrain seed {kw['seed']}"
+        if n == base_size:
+            src_ij = tuple(float(v) / step for v in setup.source_xy)
+            dst_ij = tuple(float(v) / step for v in setup.destination_xy)
+        else:
+            src_ij, dst_ij = (2, 2), (n - 3, n - 3)
+        alt = float(setup.endpoint_altitude) if altitude is None else float(altitude)
+        cost, ga = setup.cost_overrides(), setup.ga_changes()
+    else:
+        if size is not None or seed is not None or height_range is not None:
+            raise ValueError("size, seed and height_range apply to generated terrains "
+                             f"({', '.join(_GENERATORS)}), not to the file {terrain}")
+        t = _terrain.load(terrain, spacing=spacing, height_scale=height_scale)
+        ny, nx = t.shape
+        if nx < 6 or ny < 6:
+            src_ij, dst_ij = (0, 0), (nx - 1, ny - 1)
+        else:
+            src_ij, dst_ij = (2, 2), (nx - 3, ny - 3)
+        desc = f"{terrain} ({ny}x{nx} grid)"
+        title = Path(terrain).name
+        alt = 15.0 if altitude is None else float(altitude)
+        cost, ga = {}, {}
+    src = _grid_point(t, src_ij)
+    dst = _grid_point(t, dst_ij)
+    return PlanSetup(
+        terrain=t,
+        source=(*src, float(t.height(*src)) + alt),
+        destination=(*dst, float(t.height(*dst)) + alt),
+        cost=cost, ga=ga, description=desc,
+        altitude=alt, title=title,
+    )
