@@ -306,7 +306,7 @@ def settings_fields() -> list[_Field]:
         hints = typing.get_type_hints(cls)
         docs = _attribute_docs(cls)
         for f in dataclasses.fields(cls):
-            if not f.init:
+            if not f.init or f.name == "extra_terms":  # terms are code: the Python API's
                 continue
             out.append(_field_spec(section, f, hints.get(f.name, str), docs.get(f.name, "")))
     return out
@@ -716,12 +716,13 @@ def best_run(result) -> int:
     import numpy as np
 
     terms = np.asarray(result.best_terms)
-    violation = terms[:, :3].sum(axis=1)
-    if result.cost_settings.normalisation == "population":
-        score = np.where(result.feasible, terms[:, 3], np.inf)
+    hard = [result.term_names.index(c) for c in result.constraint_names]
+    violation = terms[:, hard].sum(axis=1)
+    if result.cost_settings.normalisation == "population" and "length" in result.term_names:
+        score = np.where(result.feasible, terms[:, result.term_names.index("length")], np.inf)
         score = np.where(np.isfinite(score), score, violation)
     else:
-        score = terms[:, 4]
+        score = np.asarray(result.best_cost)
     order = np.lexsort((score, ~np.asarray(result.feasible), ~np.asarray(result.dense_feasible)))
     return int(order[0])
 
@@ -849,7 +850,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             "out": str(out), "progress": plan["progress"],
             **({"chunk": plan["chunk"]} if plan["chunk"] is not None else {}),
         },
-        "cost": dataclasses.asdict(cs),
+        "cost": {k: v for k, v in cs.to_dict().items() if k != "extra_terms"},
         "ga": dataclasses.asdict(gs),
     }
     if ns.dry_run:
@@ -890,8 +891,13 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title)
     written += plots
 
-    t = result.best_terms[best]
-    d = result.dense[best]
+    t, d = result.terms(best), result.terms(best, dense=True)
+
+    def terms_text(values: dict[str, float]) -> str:
+        return ", ".join(f"{k} {v:.4g}" for k, v in values.items() if k != "length")
+
+    length = (f"length {t['length']:.2f} (dense {d['length']:.2f}), "
+              if "length" in t else "")
     n_dense = int(np.sum(result.dense_feasible))
     n_feas = int(np.sum(result.feasible))
     lines = [
@@ -902,9 +908,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"  feasible: {_yes(result.feasible[best])} at S={cs.samples} samples, "
         f"{_yes(result.dense_feasible[best])} on the dense check ({result.dense_samples} "
         "samples)",
-        f"  length {t[3]:.2f} (dense {d[3]:.2f}), {len(ctrl)} control points, cost {t[4]:.5f} "
-        f"(f1 {t[0]:g}, f2 {t[1]:.4g}, f3 {t[2]:.4g}; dense f1 {d[0]:g}, f2 {d[1]:.4g}, "
-        f"f3 {d[2]:.4g})",
+        f"  {length}{len(ctrl)} control points, cost {result.best_cost[best]:.5f}",
+        f"  terms: {terms_text(t)}; dense: {terms_text(d)}",
         f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense",
         f"  wall time {result.wall_s:.1f} s (compilation included)",
     ]

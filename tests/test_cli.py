@@ -83,10 +83,12 @@ def _check_outputs(out: Path, terrain: jaxpath.Terrain) -> jaxpath.Result:
         np.testing.assert_allclose(run["control_points"], r.path(i), atol=1e-4)
         assert run["feasible"] == bool(r.feasible[i])
         assert run["dense_feasible"] == bool(r.dense_feasible[i])
-        np.testing.assert_allclose([run["f1"], run["f2"], run["f3"], run["length"],
-                                    run["cost"]], r.best_terms[i], rtol=1e-6)
-        np.testing.assert_allclose([run["dense"][k] for k in ("f1", "f2", "f3", "length")],
-                                   r.dense[i, :4], rtol=1e-6)
+        assert list(run["terms"]) == list(r.term_names) == list(meta["term_names"])
+        np.testing.assert_allclose(list(run["terms"].values()), r.best_terms[i], rtol=1e-6)
+        np.testing.assert_allclose(run["cost"], r.best_cost[i], rtol=1e-6)
+        np.testing.assert_allclose(list(run["dense_terms"].values()), r.dense[i], rtol=1e-6)
+        assert run["dense_satisfied"] == dict(zip(r.constraint_names,
+                                                  map(bool, r.dense_satisfied[i]), strict=True))
 
     best = cli.best_run(r)
     header, ctrl = _read_csv(out / "path.csv")
@@ -172,7 +174,8 @@ def test_config_honoured_and_flags_override(tmp_path):
 
 def _as_toml(section: str, settings) -> dict:
     """``settings`` as ``--dry-run`` prints it (``"none"`` for None, lists for tuples)."""
-    return tomllib.loads(cli.to_toml({section: dataclasses.asdict(settings)}))[section]
+    fields = {k: v for k, v in dataclasses.asdict(settings).items() if k != "extra_terms"}
+    return tomllib.loads(cli.to_toml({section: fields}))[section]
 
 
 def test_mode_sets_the_defaults_and_flags_override_it():
@@ -222,7 +225,8 @@ def test_every_settings_field_is_a_flag():
     assert rc == 0
     for cls in (jaxpath.CostSettings, jaxpath.GASettings):
         for f in dataclasses.fields(cls):
-            assert "--" + f.name.replace("_", "-") in stdout, f.name
+            if f.name != "extra_terms":  # cost terms are code: the Python API takes them
+                assert "--" + f.name.replace("_", "-") in stdout, f.name
     for flag in ("--min-angle", "--seeds", "--config", "--out", "--no-progress", "--terrain",
                  "--terrain-seed", "--size", "--source", "--destination", "--altitude"):
         assert flag in stdout

@@ -143,7 +143,8 @@ def test_penalties(result):
     assert len(lines) == 3
     for j, ln in enumerate(lines):
         np.testing.assert_allclose(ln.get_ydata(), result.history.best_terms[1, :, j])
-    assert [t.split(":")[0] for t in _legend_texts(ax)] == ["f1", "f2", "f3"]
+    assert [t.split(" (0")[0] for t in _legend_texts(ax)] == [
+        "collision (samples)", "clearance band", "turning angle"]
     assert ax.get_yscale() == "symlog"
 
 
@@ -153,9 +154,9 @@ def test_feasibility(result):
     assert len(lines) == 4 + 1  # three constraints, all three, the population line
     assert ax.get_ylim()[1] == pytest.approx(GA.population * 1.05)
     texts = _legend_texts(ax)
-    assert len(texts) == 4 and texts[-1].startswith("all three")
+    assert len(texts) == 4 and texts[-1].startswith("all of them")
     ax1 = plotting.plot_feasibility(result.history, 20, run=0).axes[0]
-    feas = [ln for ln in ax1.get_lines() if ln.get_label().startswith("all three")][0]
+    feas = [ln for ln in ax1.get_lines() if ln.get_label().startswith("all of them")][0]
     np.testing.assert_array_equal(feas.get_ydata(), result.history.feasible[0])
     with pytest.raises(ValueError):
         plotting.plot_feasibility(result.history, 0)

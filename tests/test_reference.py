@@ -1,15 +1,27 @@
 """Tests of the test oracle (tests/reference.py) on hand-worked cases, and of the NumPy
-benchmark baseline (jaxpath.baseline) against the oracle."""
+benchmark baseline (scripts/baseline.py) against the oracle."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import reference as R
 
-from jaxpath.baseline import bspline_basis, numpy_population_cost
+
+def _load_baseline():
+    path = Path(__file__).resolve().parents[1] / "scripts" / "baseline.py"
+    spec = importlib.util.spec_from_file_location("jaxpath_scripts_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_BASELINE = _load_baseline()
+bspline_basis, numpy_population_cost = _BASELINE.bspline_basis, _BASELINE.numpy_population_cost
 
 COMMON = dict(neighbourhood=1, weights=(1.0, 1.0, 1.0, 1.0))
 
