@@ -49,8 +49,8 @@ import jaxpath
 from jaxpath.costs import CostSettings
 from jaxpath.ga import STRATEGIES, GASettings
 from jaxpath.io import write_atomic
-from jaxpath.planner import Result
 from jaxpath.presets import PAPER_SETUPS, PaperSetup, paper_setup
+from jaxpath.result import Result
 from jaxpath.terrain import Terrain
 
 # PAPER_SETUPS and PaperSetup live in jaxpath.presets (settings as data) and are re-exported
@@ -177,31 +177,54 @@ def _grid_run(setup: PaperSetup, terrain: Terrain, cs: CostSettings, gs: GASetti
     return res
 
 
+#: The fields of a :class:`~jaxpath.result.Result` that describe the whole batch (names,
+#: settings, sizes); :func:`select_runs` slices every other field along its run axis.
+_BATCH_FIELDS = frozenset({"term_names", "constraint_names", "dense_samples", "cost_settings",
+                           "ga_settings", "wall_s"})
+
+
 def select_runs(result: Result, runs) -> Result:
     """The runs ``runs`` (indices or a boolean mask) of a batch, as a smaller Result.
 
-    ``wall_s`` stays that of the whole batch.
+    Every per-run field (arrays, ``history``, ``final``) is sliced along its leading (run)
+    axis; the names, settings, ``dense_samples`` and ``wall_s`` (that of the whole batch)
+    are kept.
     """
+    n = int(np.shape(result.seeds)[0])
     idx = np.asarray(runs)
     if idx.dtype == bool:
+        if idx.shape != (n,):
+            raise ValueError(f"select_runs: a mask of shape {idx.shape} for {n} runs")
         idx = np.flatnonzero(idx)
+    idx = idx.astype(np.int64, copy=False).reshape(-1)
     if idx.size == 0:
         raise ValueError("select_runs: no runs selected")
 
-    def take(x):
-        return np.asarray(x)[idx]
+    def take(name):
+        def leaf(x):
+            x = np.asarray(x)
+            if x.ndim == 0 or x.shape[0] != n:
+                raise ValueError(f"select_runs: Result.{name} has shape {x.shape}, not a "
+                                 f"leading axis of {n} runs")
+            return x[idx]
+        return leaf
 
-    return dataclasses.replace(
-        result,
-        best_points=take(result.best_points),
-        best_counts=take(result.best_counts),
-        best_terms=take(result.best_terms),
-        history=jax.tree.map(take, result.history),
-        final=jax.tree.map(take, result.final),
-        dense=take(result.dense),
-        seeds=take(result.seeds),
-        strategies=take(result.strategies),
-    )
+    return dataclasses.replace(result, **{
+        f.name: jax.tree.map(take(f.name), getattr(result, f.name))
+        for f in dataclasses.fields(result) if f.name not in _BATCH_FIELDS
+    })
+
+
+def _term(result: Result, name: str) -> np.ndarray:
+    """``(B,)`` raw term ``name`` of each run's best path (at the GA's S samples)."""
+    if name not in result.term_names:
+        raise ValueError(f"no {name!r} term among {result.term_names}")
+    return np.asarray(result.best_terms)[:, result.term_names.index(name)]
+
+
+def _violation(result: Result) -> np.ndarray:
+    """``(B,)`` sum of the raw hard-constraint terms of each run's best path."""
+    return np.sum([_term(result, c) for c in result.constraint_names], axis=0)
 
 
 def _strategy_runs(result: Result, strategy: str) -> np.ndarray:
@@ -231,7 +254,7 @@ def convergence_runs(
       progress: print progress to stderr.
 
     Returns:
-      The batch's :class:`~jaxpath.planner.Result` (``history`` has ``(B, G)`` leaves).
+      The batch's :class:`~jaxpath.result.Result` (``history`` has ``(B, G)`` leaves).
     """
     setup = _setup(setup)
     terrain = setup.terrain() if terrain is None else terrain
@@ -258,14 +281,15 @@ class Sweep:
     results: dict[int, Result]
 
     def best_costs(self, strategy: str = "update") -> np.ndarray:
-        """``(len(n_values), seeds)`` cost of each run's best path."""
-        return np.stack([self.results[n].best_terms[_strategy_runs(self.results[n], strategy),
-                                                    4] for n in self.n_values])
+        """``(len(n_values), seeds)`` (normalised) cost of each run's best path."""
+        return np.stack([self.results[n].best_cost[_strategy_runs(self.results[n], strategy)]
+                         for n in self.n_values])
 
     def best_lengths(self, strategy: str = "update") -> np.ndarray:
-        """``(len(n_values), seeds)`` length f4 of each run's best path."""
-        return np.stack([self.results[n].best_terms[_strategy_runs(self.results[n], strategy),
-                                                    3] for n in self.n_values])
+        """``(len(n_values), seeds)`` raw length (f4) of each run's best path."""
+        return np.stack([_term(self.results[n], "length")[_strategy_runs(self.results[n],
+                                                                          strategy)]
+                         for n in self.n_values])
 
     def feasible(self, strategy: str = "update") -> np.ndarray:
         """``(len(n_values), seeds)`` bool: best path feasible at S samples."""
@@ -487,14 +511,14 @@ def strategy_table(
         idx = _strategy_runs(result, s)
         if idx.size != len(seeds) or set(result.seeds[idx].tolist()) != set(seeds):
             raise ValueError(f"result lacks the runs of strategy {s!r} for seeds {seeds}")
-        cost = result.best_terms[idx, 4]
+        cost = result.best_cost[idx]
         feas = result.feasible[idx]
         pmin, pmean = paper.get(s, (None, None))
         rows.append(StrategyRow(
             strategy=s, runs=int(idx.size), min_cost=float(cost.min()),
             mean_cost=float(cost.mean()), paper_min_cost=pmin, paper_mean_cost=pmean,
             feasible=int(feas.sum()), dense_feasible=int(result.dense_feasible[idx].sum()),
-            mean_length_feasible=_mean_or_nan(result.best_terms[idx, 3][feas]),
+            mean_length_feasible=_mean_or_nan(_term(result, "length")[idx][feas]),
             batch_wall_s=float(result.wall_s),
         ))
     return StrategyTable(
@@ -511,9 +535,9 @@ def strategy_table(
 def _pick_sample(result: Result, idx: np.ndarray) -> int:
     """The most presentable run among ``idx``: dense-feasible first, then feasible at S,
     then the least constraint violation, then the shortest path."""
-    key = [(not result.dense_feasible[i], not result.feasible[i],
-            float(result.best_terms[i, :3].sum()), float(result.best_terms[i, 3]))
-           for i in idx]
+    violation, length = _violation(result), _term(result, "length")
+    key = [(not result.dense_feasible[i], not result.feasible[i], float(violation[i]),
+            float(length[i])) for i in idx]
     return int(idx[min(range(len(idx)), key=key.__getitem__)])
 
 
@@ -689,7 +713,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, progress: bool = False
         plotting.plot_convergence(conv[s.name].history, ax=axes[0, j], series=("best",),
                                   title=f"{s.title}, n_init={s.n_init}")
         axes[0, j].set_xlabel("")
-        plotting.plot_best_length(conv[s.name].history, ax=axes[1, j])
+        plotting.plot_best_length(conv[s.name].history, ax=axes[1, j],
+                                  names=conv[s.name].term_names)
     fig.suptitle(f"Best path per generation (paper fig. 4; update mutation, {n_conv} seeds).\n"
                  "Top: its cost, normalised over the current population (relative, so it "
                  "can rise); bottom: its raw length.", fontsize=10)
@@ -697,11 +722,13 @@ def reproduce(out_dir: str | Path, quick: bool = False, progress: bool = False
     put("fig5", "fig5_penalties.png", _two_panel(
         setups, lambda ax, s: plotting.plot_penalties(
             conv[s.name].history, ax=ax, run=0,
-            title=f"{s.title}, seed {int(conv[s.name].seeds[0])}"),
+            title=f"{s.title}, seed {int(conv[s.name].seeds[0])}",
+            names=conv[s.name].term_names, constraints=conv[s.name].constraint_names),
         "Hard-constraint penalties of the best path (paper fig. 5; update mutation)"))
     put("fig6", "fig6_feasibility.png", _two_panel(
         setups, lambda ax, s: plotting.plot_feasibility(
-            conv[s.name].history, scale.population, ax=ax, title=s.title),
+            conv[s.name].history, scale.population, ax=ax, title=s.title,
+            constraints=conv[s.name].constraint_names),
         f"Individuals satisfying each constraint (paper fig. 6; update mutation, "
         f"median of {n_conv} seeds)"))
     for num, s in zip((7, 8), setups, strict=True):
@@ -710,12 +737,13 @@ def reproduce(out_dir: str | Path, quick: bool = False, progress: bool = False
             f"(paper fig. {num}; {len(seeds)} seeds per point)"))
     for num, s in zip((9, 10), setups, strict=True):
         base = sweeps[s.name].results[s.n_init]
+        length = _term(base, "length")
         paths, labels = [], []
         for strat in STRATEGIES:
             i = _pick_sample(base, _strategy_runs(base, strat))
             paths.append(base.path(i))
             labels.append(f"{STRATEGY_LABELS[strat]}, seed {int(base.seeds[i])}, "
-                          f"L={base.best_terms[i, 3]:.0f}, {_feasibility_word(base, i)}")
+                          f"L={length[i]:.0f}, {_feasibility_word(base, i)}")
         put(f"fig{num}", f"fig{num}_path_{s.name}.png", plotting.plot_path_3d(
             terrains[s.name], paths, labels=labels,
             title=f"{s.title}: best path of each strategy (paper fig. {num})"))
@@ -723,18 +751,20 @@ def reproduce(out_dir: str | Path, quick: bool = False, progress: bool = False
         put(f"fig{num}b", f"fig{num}b_plan_profile_{s.name}.png", plotting.plot_plan_profile(
             terrains[s.name], base.path(best), base.cost_settings,
             title=f"{s.title}: {STRATEGY_LABELS[STRATEGIES[int(base.strategies[best])]]}, "
-                  f"seed {int(base.seeds[best])}, length {base.best_terms[best, 3]:.1f}, "
+                  f"seed {int(base.seeds[best])}, length {length[best]:.1f}, "
                   f"{_feasibility_word(base, best)}"))
 
     # Tables.
+    constraints = ", ".join(f"`{c}`" for c in conv[setups[0].name].constraint_names)
     md = ["# Tables 1-2: the four mutation strategies", "",
           "Costs are the GA's `population` normalisation (eq. 14 over the population, which "
           "the paper's exact zeros imply): the cost of a run's best path is relative to that "
           "run's final population, so 0 means best in the population on every term. "
-          "`feasible_at_S`: runs whose best path meets f1 = f2 = f3 = 0 at the cost's S "
-          "samples; `feasible_dense`: on the dense re-check. `mean_length_feasible`: mean f4 "
-          "of the best paths feasible at S. `batch_wall_s`: the whole batch of all four "
-          "strategies (one compiled program, compile included).", ""]
+          f"`feasible_at_S`: runs whose best path meets every hard constraint ({constraints}) "
+          "at the cost's S samples; `feasible_dense`: on the dense re-check. "
+          "`mean_length_feasible`: mean raw `length` (f4) of the best paths feasible at S. "
+          "`batch_wall_s`: the whole batch of all four strategies (one compiled program, "
+          "compile included).", ""]
     if quick:
         md += [f"**Quick mode** (population {scale.population}, {scale.generations} "
                f"generations, {scale.seeds} seeds): not comparable with the paper's values.",

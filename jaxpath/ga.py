@@ -41,9 +41,6 @@ RESCORE_BLOCK = 8
 """Mutated children re-scored per block (see :func:`step`)."""
 INIT_STREAM = 2**31 - 1
 """The stream of the initial population (generation g draws stream g)."""
-CAPACITY_STEP = 0.25
-"""Mutation rates are rounded up to a multiple of this for the static mutation capacity, so
-rates that round alike share a program (all the paper's rates: one)."""
 
 
 @jax.tree_util.register_dataclass
@@ -69,7 +66,6 @@ class GAConfig:
     generations: int
     anneal: str
     ranking: str
-    capacity: int
 
 
 @dataclasses.dataclass(frozen=True)
@@ -209,11 +205,10 @@ class GASettings:
         return (0.10, 0.15, 0.15, 0.15)
 
     def config(self) -> GAConfig:
-        """The static part: shapes, schedule kind, ranking, mutation capacity."""
+        """The static part: shapes, schedule kind, ranking."""
         return GAConfig(population=self.population, tournament=self.tournament,
                         offspring_pairs=self.offspring_pairs, generations=self.generations,
-                        anneal=self.anneal, ranking=self.ranking,
-                        capacity=mutation_capacity(self.offspring_pairs, max(self.rates())))
+                        anneal=self.anneal, ranking=self.ranking)
 
     def params(self) -> GAParams:
         """The traced part: rates and step sizes."""
@@ -224,16 +219,6 @@ class GASettings:
                         mutation_rates=f32(self.rates()), update_step=f32(self.update_step),
                         update_noise=f32(self.update_noise), smooth_rate=f32(self.smooth_rate),
                         anneal_final=f32(self.anneal_final))
-
-
-def mutation_capacity(pairs: int, rate: float) -> int:
-    """Children mutated at most per generation (static): all ``2λ`` for small λ, else the
-    mean plus six standard deviations of the binomial draw at ``rate`` rounded up to a
-    multiple of :data:`CAPACITY_STEP`. A draw of more (probability below 1e-8) mutates only
-    the first ``capacity``."""
-    m = 2 * pairs
-    p = min(1.0, max(CAPACITY_STEP, math.ceil(rate / CAPACITY_STEP) * CAPACITY_STEP))
-    return min(m, math.ceil(m * p + 6.0 * math.sqrt(m * p * (1 - p)) + 2))
 
 
 def strategy_index(name: str) -> int:
@@ -436,12 +421,13 @@ def step(state: GAState, problem: Problem, cfg: Config, params: GAParams, u=None
     kids = jnp.concatenate([c1, c2])
     kn = jnp.concatenate([n1, n2])
 
-    # Knowledge-based mutation, driven by each child's own per-sample costs (at most
-    # `capacity` children a generation; at the paper's rates most generations mutate none).
+    # Knowledge-based mutation, driven by each child's own per-sample costs (at the paper's
+    # rates most generations mutate none; the loops below run as many trips as needed, so
+    # the rate, traced, never changes the program).
     op = _choose_ops(u_child[:, 0], u_child[:, 1], kn, state.strategy,
                      params.mutation_rates[state.strategy], state.threshold,
                      params.smooth_rate)
-    cap = gc.capacity
+    cap = 2 * lam
     blk = min(cap, RESCORE_BLOCK)
     factor = schedule(gc.anneal, params.anneal_final, gc.generations, state.generation)
     extent = jnp.max(hi[:2] - lo[:2])

@@ -766,6 +766,8 @@ def write_scaling(scaling: dict[str, Any], out_dir: str | Path,
                   machine: dict[str, Any] | None = None) -> dict[str, str]:
     """Write ``scaling.json`` and ``scaling.png`` into ``out_dir`` atomically; returns their
     paths."""
+    from jaxpath.io import write_atomic
+
     out = Path(out_dir)
     json_path, png_path = out / "scaling.json", out / "scaling.png"
     text = json.dumps({"machine": machine, **scaling}, indent=2) + "\n"
@@ -773,22 +775,6 @@ def write_scaling(scaling: dict[str, Any], out_dir: str | Path,
     fig = plot_scaling(scaling, machine)
     write_atomic(png_path, lambda f: fig.savefig(f, format="png", dpi=110))
     return {"json": str(json_path), "png": str(png_path)}
-
-
-def write_atomic(path: str | Path, write: Callable[[typing.BinaryIO], Any]) -> Path:
-    """Write a file through ``write(f)`` into a temporary file beside it, then rename it into
-    place: a reader never sees half a file, and a failed write leaves none."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 # ------------------------------------------------------------------------------- output

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 
 import numpy as np
@@ -31,11 +32,25 @@ from jaxpath.backend import use_host_devices
 from jaxpath.presets import MODES, paper_setup
 
 
+def _finite_or_none(x):
+    """``x`` with every non-finite float replaced by ``None``."""
+    if isinstance(x, dict):
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
-    ap.add_argument("--runs", type=int, default=20)
-    ap.add_argument("--generations", type=int, default=1000)
-    ap.add_argument("--json", action="store_true")
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
+                                 allow_abbrev=False)
+    ap.add_argument("--runs", type=int, default=20, help="seeds per batch (default 20)")
+    ap.add_argument("--generations", type=int, default=1000,
+                    help="GA generations (default 1000; e.g. 20 for a quick check)")
+    ap.add_argument("--json", action="store_true",
+                    help="print the report as JSON (NaN as null)")
     a = ap.parse_args()
     use_host_devices()  # as `jaxpath reproduce`: the runs side by side on every core
 
@@ -57,14 +72,17 @@ def main() -> None:
             t0 = time.perf_counter()
             r = jaxpath.run(terrain, src, dst, cs, gs, seeds=range(first, first + a.runs))
             results[name].append((r, time.perf_counter() - t0))
-    lengths = np.concatenate([r.dense[r.dense_feasible, 3]
+    def dense_length(r: jaxpath.Result) -> np.ndarray:  # (B,) length on the dense re-check
+        return r.dense[:, r.term_names.index("length")]
+
+    lengths = np.concatenate([dense_length(r)[r.dense_feasible]
                               for batches in results.values() for r, _ in batches])
     shortest = float(lengths.min()) if lengths.size else float("nan")
     report = {"shortest_feasible": shortest, "runs": a.runs, "generations": a.generations,
               "modes": {}}
     for name, batches in results.items():
         ok = np.concatenate([r.dense_feasible for r, _ in batches])
-        dense_len = np.concatenate([r.dense[:, 3] for r, _ in batches])
+        dense_len = np.concatenate([dense_length(r) for r, _ in batches])
         report["modes"][name] = {
             "feasible_at_S": float(np.concatenate([r.feasible for r, _ in batches]).mean()),
             "dense_feasible": float(ok.mean()),
@@ -75,8 +93,8 @@ def main() -> None:
             "wall_warm_s": batches[1][1],
             "dense_samples": batches[0][0].dense_samples,
         }
-    if a.json:
-        print(json.dumps(report, indent=2))
+    if a.json:  # strict JSON: a mode without a dense-feasible path has no excess length
+        print(json.dumps(_finite_or_none(report), indent=2, allow_nan=False))
         return
     print(f"2 x {a.runs} runs x {a.generations} generations; shortest dense-feasible path "
           f"{shortest:.2f} (straight line {np.linalg.norm(np.subtract(dst, src)):.2f})")

@@ -42,7 +42,7 @@ def test_the_bench_uses_only_the_public_api():
     neither the command line nor the library's old bench or baseline."""
     text = SCRIPT.read_text()
     allowed = {"run", "evaluate", "CostSettings", "GASettings", "STRATEGIES", "terrain",
-               "presets", "backend", "__version__", "__file__"}
+               "presets", "backend", "io", "__version__", "__file__"}
     used = set(re.findall(r"\bjaxpath\.(\w+)", text))
     assert used <= allowed, used - allowed
     assert not re.search(r"\bjaxpath\.\w+\._", text)  # nothing private
@@ -150,15 +150,3 @@ def test_scaling_files_and_targets_table(tmp_path):
     assert "GA wall time vs seeds" in text and "c: first call 3.50 s, warm 0.50 s" in text
 
 
-def test_write_atomic_leaves_nothing_on_failure(tmp_path):
-    target = tmp_path / "f.json"
-
-    def broken(f):
-        f.write(b"half")
-        raise OSError("disk full")
-
-    with pytest.raises(OSError, match="disk full"):
-        bench.write_atomic(target, broken)
-    assert list(tmp_path.iterdir()) == []
-    bench.write_atomic(target, lambda f: f.write(b"{}"))
-    assert target.read_bytes() == b"{}" and [p.name for p in tmp_path.iterdir()] == ["f.json"]

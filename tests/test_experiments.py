@@ -14,6 +14,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import jax  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
@@ -215,7 +216,15 @@ def test_strategy_table_is_one_batch_and_deterministic(quick):
     assert list(res.seeds) == seeds * len(STRATEGIES)
     upd = ex.select_runs(res, res.strategies == 0)
     assert upd.history.best_cost.shape == (len(seeds), ex.QUICK.generations)
-    assert table.rows[0].min_cost == pytest.approx(upd.best_terms[:, 4].min())
+    # The tables' costs are the best paths' normalised costs (the paper's columns).
+    assert table.rows[0].min_cost == pytest.approx(upd.best_cost.min())
+    assert table.rows[0].mean_cost == pytest.approx(upd.best_cost.mean())
+    length = upd.best_terms[:, upd.term_names.index("length")]
+    assert table.rows[0].mean_length_feasible == pytest.approx(length[upd.feasible].mean()
+                                                               if upd.feasible.any()
+                                                               else np.nan, nan_ok=True)
+    assert table.rows[0].feasible == int(upd.feasible.sum())
+    assert table.rows[0].dense_feasible == int(upd.dense_feasible.sum())
     again = ex.strategy_table(setup, seeds, ex.QUICK.generations, result=res)
     assert [r[:-1] for r in again.csv_rows()] == [r[:-1] for r in table.csv_rows()]
     with pytest.raises(ValueError, match="generations"):
@@ -230,3 +239,35 @@ def test_script_bad_arguments_exit_nonzero_with_one_line():
     assert proc.returncode != 0
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "--bogus" in lines[0]
+
+
+def test_select_runs_carries_every_field():
+    """Every per-run field of a Result (the named terms, costs, constraint flags, dense
+    re-check, history and final state) is sliced; names and settings are kept."""
+    setup = ex.PAPER_SETUPS[0]
+    gs = setup.ga_settings(ex.QUICK).replace(population=12, generations=3)
+    res = ex.convergence_runs(setup, gs, [0, 1, 2])
+    assert res.term_names == ("collision", "clearance", "turning", "length")
+    assert res.constraint_names == res.term_names[:3]
+    pick = [2, 0]
+    sub = ex.select_runs(res, pick)
+    same = ex.select_runs(res, np.array([True, False, True]))
+    assert list(same.seeds) == [0, 2]
+    for f in dataclasses.fields(res):
+        a, b = getattr(res, f.name), getattr(sub, f.name)
+        if f.name in ("term_names", "constraint_names", "dense_samples", "cost_settings",
+                      "ga_settings", "wall_s"):
+            assert b == a, f.name
+            continue
+        a_leaves, b_leaves = (jax.tree.leaves(x) for x in (a, b))
+        assert a_leaves and len(a_leaves) == len(b_leaves), f.name
+        for x, y in zip(a_leaves, b_leaves, strict=True):
+            np.testing.assert_array_equal(np.asarray(y), np.asarray(x)[pick], err_msg=f.name)
+    assert sub.best_satisfied.shape == (2, len(res.constraint_names))
+    np.testing.assert_array_equal(sub.feasible, res.feasible[pick])
+    np.testing.assert_array_equal(sub.dense_feasible, res.dense_feasible[pick])
+    assert sub.terms(0) == res.terms(2) and sub.terms(1, dense=True) == res.terms(0, dense=True)
+    with pytest.raises(ValueError, match="no runs"):
+        ex.select_runs(res, [])
+    with pytest.raises(ValueError, match="mask"):
+        ex.select_runs(res, np.array([True, False]))

@@ -129,7 +129,6 @@ def test_draw_blocks_and_rescore_blocks_do_not_change_a_run(monkeypatch):
     per_gen = 12 * (2 * gs.tournament + 2) + 24 * (2 + ga.ops.MUTATION_UNIFORMS)
     one = final(1000, 1 << 20)
     blocked = final(8, 3 * per_gen)
-    assert gs.config().capacity == 24
     for a, b in zip(jax.tree.leaves(one), jax.tree.leaves(blocked), strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -144,7 +143,7 @@ def test_changing_weights_band_angle_margin_and_rates_compiles_nothing(batch):
     # Every traced number at once, against the batch's program: nothing compiles again.
     cs = CS.replace(weights=(2.0, 1.0, 0.5, 3.0), d_min=1.5, d_max=14.0, min_angle_deg=100.0,
                     margin=0.5, z_ceiling=80.0)
-    gs = GS.replace(crossover_rate=0.6, mutation_rate=0.2, update_step=0.2, update_noise=0.1,
+    gs = GS.replace(crossover_rate=0.6, mutation_rate=0.45, update_step=0.2, update_noise=0.1,
                     smooth_rate=0.3, anneal_final=0.5)
     with count_compiles() as compiled:
         r = jaxpath.run(TERRAIN, SRC, DST, cs, gs, SEEDS)

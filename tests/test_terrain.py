@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import re
-import sys
-import types
 from pathlib import Path
 
 import jax
@@ -13,17 +11,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import RegularGridInterpolator
 
-try:
-    from jaxpath.terrain import Terrain, height_at, hill, load, midpoint
-except Exception:  # the rest of jaxpath may be mid-edit; the terrain subpackage stands alone
-    for _name in [m for m in sys.modules if m == "jaxpath" or m.startswith("jaxpath.")]:
-        del sys.modules[_name]
-    _pkg = types.ModuleType("jaxpath")
-    _pkg.__path__ = [str(Path(__file__).resolve().parents[1] / "jaxpath")]
-    sys.modules["jaxpath"] = _pkg
-    from jaxpath.terrain import Terrain, height_at, hill, load, midpoint
-
-from jaxpath.terrain import generators
+from jaxpath.terrain import Terrain, generators, height_at, hill, load, midpoint
 
 # ------------------------------------------------------------------------------ helpers
 
@@ -388,7 +376,7 @@ def test_load_npy(tmp_path: Path) -> None:
     np.testing.assert_allclose(_h(t), h, rtol=1e-6)  # row order kept
     assert np.asarray(t.spacing).tolist() == [1.0, 1.0]
     assert np.asarray(t.origin).tolist() == [0.0, 0.0]
-    t = Terrain.load(str(tmp_path / "t.npy"), spacing=(2.0, 3.0), height_scale=0.5)
+    t = load(str(tmp_path / "t.npy"), spacing=(2.0, 3.0), height_scale=0.5)
     np.testing.assert_allclose(_h(t), 0.5 * h, rtol=1e-6)
     assert np.asarray(t.spacing).tolist() == [2.0, 3.0]
 

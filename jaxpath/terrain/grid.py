@@ -9,7 +9,6 @@ and can be stacked and vmapped.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -84,16 +83,6 @@ class Terrain:
             spacing=jnp.asarray(sp, dtype=jnp.float32),
             origin=jnp.asarray(org, dtype=jnp.float32),
         )
-
-    @classmethod
-    def load(cls, path: str | Path, **kwargs) -> Terrain:
-        """Load a heightmap file (.npy, .npz, .png/.jpg grey-scale image, .tif/.tiff GeoTIFF).
-
-        See :func:`jaxpath.terrain.loaders.load` for the formats and keyword arguments.
-        """
-        from jaxpath.terrain.loaders import load
-
-        return load(path, **kwargs)
 
     @property
     def shape(self) -> tuple[int, int]:
