@@ -155,6 +155,13 @@ def test_changing_weights_band_angle_margin_and_rates_compiles_nothing(batch):
     assert compiled
 
 
+def test_the_scan_compiled_ahead_is_the_one_the_run_uses():
+    with count_compiles() as compiled:  # new shapes: each program compiles exactly once
+        jaxpath.run(TERRAIN, SRC, DST, CS, GS.replace(population=20, generations=3), SEEDS)
+    assert sum("_scan_runs" in name for name in compiled) == 1, compiled
+    assert sum("_init_runs" in name for name in compiled) == 1, compiled
+
+
 @pytest.mark.parametrize("ranking", ["weighted", "feasible_first"])
 def test_vmapped_runs_equal_mapped_runs(ranking):
     # vmap changes XLA's vectorisation and with it the last bits of float sums; the runs'

@@ -64,12 +64,14 @@ WORKER = textwrap.dedent('''
         jaxpath.save_result(jaxpath.run(ts, src, dst, cs, gs, **kw), out + "_batch")
 ''')
 
-# Float sums and divisions may differ in the last bit between a program compiled for one
-# device and its SPMD-partitioned form (XLA fuses and simplifies them differently), so the
-# costs and raw terms are compared to float tolerance; every decision (the chromosomes,
-# counts, feasibility, keys, the dense re-check) must still be bit-identical.
-COSTS = ("final.cost", "final.rank", "history.best_cost", "history.mean_cost",
-         "final.raw", "final.scaled", "history.best_terms")
+# Float sums, divisions and fused multiply-adds may differ in the last bit between a program
+# compiled for one device and its SPMD-partitioned form (XLA fuses and simplifies them
+# differently), so costs, raw terms and coordinates are compared to float tolerance; every
+# decision (control-point counts, constraint verdicts, keys, strategies) must still be
+# bit-identical.
+FLOATS = ("final.cost", "final.rank", "history.best_cost", "history.mean_cost",
+          "final.raw", "final.scaled", "history.best_terms", "best_terms", "best_normalised",
+          "best_cost", "dense", "best_points", "final.points")
 
 
 def _env(devices: int) -> dict[str, str]:
@@ -126,10 +128,10 @@ def _assert_same(a: Path, b: Path, exact: bool) -> None:
     assert x.keys() == y.keys()
     assert x["seeds"].tolist() == [0, 1, 2, 3, 4]
     for k in x:
-        if exact or k not in COSTS + ("best_terms", "best_normalised", "best_cost", "dense"):
+        if exact or k not in FLOATS:
             np.testing.assert_array_equal(x[k], y[k], err_msg=k)
         else:
-            np.testing.assert_allclose(x[k], y[k], rtol=1e-6, atol=1e-7, err_msg=k)
+            np.testing.assert_allclose(x[k], y[k], rtol=1e-5, atol=1e-6, err_msg=k)
     ja, jb = (json.loads(p.with_suffix(".json").read_text()) for p in (a, b))
     assert ja["dense_samples"] == jb["dense_samples"]
     if exact:

@@ -244,8 +244,10 @@ def evaluate_population(terrain: Terrain, mission: Mission, terms: Sequence[Any]
     """
     chex.assert_shape(points, (None, config.max_points, 3))
     chex.assert_shape(counts, (points.shape[0],))
-    planes = spline.curve_xyz(points, counts, config.min_points, config.max_points,
-                              config.samples)
+    # The barriers materialise the curve and each term's penalties once; left to itself XLA
+    # fuses them into each consumer (the sums, the sample cost) and recomputes them there.
+    planes = jax.lax.optimization_barrier(spline.curve_xyz(
+        points, counts, config.min_points, config.max_points, config.samples))
     lo, hi = box(terrain, mission)
     s = Samples(planes=planes, ground=height_at(terrain, planes[0], planes[1]), points=points,
                 counts=counts, terrain=terrain, mission=mission, lower=lo, upper=hi,
@@ -254,7 +256,7 @@ def evaluate_population(terrain: Terrain, mission: Mission, terms: Sequence[Any]
     raws, scaled, parts = [], [], {}
     sample_cost = jnp.zeros((n, config.samples), jnp.float32)
     for t in terms:
-        p = t.penalty(s)
+        p = jax.lax.optimization_barrier(t.penalty(s))
         if isinstance(p, dict):
             parts.update({k: jnp.sum(v, axis=-1) for k, v in p.items()})
             p = sum(p.values())

@@ -42,6 +42,8 @@ def check_population(points, counts, settings: CostSettings) -> None:
         raise ValueError(f"counts[{i}]={int(c[i])} outside [min_points={settings.min_points}, "
                          f"max_points={n_max}]")
     p = np.asarray(points)
+    if np.isfinite(p.sum()):  # then every value is finite (1 ms less at N = 4096)
+        return
     valid = np.arange(n_max)[None, :] < c[:, None]
     bad = valid & ~np.isfinite(p).all(axis=-1)
     if bad.any():
