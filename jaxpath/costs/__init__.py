@@ -19,8 +19,8 @@ from jaxpath.costs.base import (
 )
 from jaxpath.costs.clearance import Clearance
 from jaxpath.costs.collision import Collision
-from jaxpath.costs.score import check_population, evaluate, sample_curve
 from jaxpath.costs.length import Length
+from jaxpath.costs.score import check_population, evaluate, sample_curve
 from jaxpath.costs.settings import PAPER_TERMS, CostSettings
 from jaxpath.costs.turning import Turning
 
