@@ -230,16 +230,18 @@ def strategy_index(name: str) -> int:
 
 def schedule(kind: str, final: jax.Array, generations: int, g: jax.Array) -> jax.Array:
     """Factor on ``update_step`` and ``update_noise`` at generation ``g``: 1 falling to
-    ``final`` over the run (``kind`` static, ``final`` traced)."""
+    ``final`` over the run (``kind`` static, ``final`` traced). Linear and cosine are optax's
+    schedules; the exponential is written out, as optax's checks its rate on the host."""
     if kind == "none":
         return jnp.float32(1.0)
-    t = jnp.minimum(g / generations, 1.0)
+    import optax  # 0.14 s of import, for annealed runs only
+
     if kind == "linear":
-        return 1.0 + (final - 1.0) * t
+        return optax.linear_schedule(1.0, final, generations)(g)
     if kind == "cosine":
-        return final + (1.0 - final) * 0.5 * (1.0 + jnp.cos(jnp.pi * t))
+        return optax.cosine_decay_schedule(1.0, generations, alpha=final)(g)
     if kind == "exponential":
-        return jnp.maximum(final, 1e-12) ** t
+        return jnp.maximum(final, 1e-12) ** jnp.minimum(g / generations, 1.0)
     raise ValueError(f"anneal={kind!r}: no schedule for it")
 
 
