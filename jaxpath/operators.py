@@ -1,12 +1,12 @@
 """GA operators over one padded chromosome ``(points[n_max, 3], count)``; vmap them.
 
 Every operator is pure, branch-free (``jnp.where`` on masks, gathers with clipped indices) and
-never reads padding rows: rows ``>= count`` may hold anything finite. Indices follow SPEC:
-row 0 is the source and row ``count - 1`` the destination; neither is ever moved.
+never reads padding rows: rows ``>= count`` may hold anything finite. Row 0 is the source and
+row ``count - 1`` the destination; neither is ever moved.
 
 Randomness comes in as uniforms in [0, 1) drawn by the caller (:func:`jaxpath.ga.draws`, a
-block of generations at a time): a PRNG call per operator would expand into its own threefry
-block in the compiled program and multiply the compile time.
+block of generations at a time): a PRNG call per operator would add its own random-bits
+kernel to the compiled program and multiply the compile time.
 """
 
 from __future__ import annotations

@@ -471,7 +471,7 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
         args = (keys, problem, place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
                 on_device(jnp.int32(gs.effective_threshold())), params)
         # The first scan compiles in a thread while the initial population's program compiles
-        # here (jit's cache then holds it): the paper grid's cold start 5.9 -> 4.9 s on 2 cores.
+        # here (jit's cache then holds it): a cold 4-run plan 4.9 -> 3.8 s on 2 cores.
         spec = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type,
                                                            sharding=runs_sharding),
                             init.eval_shape(*args, **static))

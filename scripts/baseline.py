@@ -1,7 +1,7 @@
 """Vectorised NumPy population cost: the benchmark baseline (no JAX, no SciPy).
 
-``numpy_population_cost`` scores a whole padded population with the cost of ``SPEC.md``
-("Costs"), vectorised over individuals and curve samples with plain NumPy in float32, so
+``numpy_population_cost`` scores a whole padded population with the cost of docs/model.md
+("Cost"), vectorised over individuals and curve samples with plain NumPy in float32, so
 that ``scripts/bench.py`` can compare the float32 JAX implementation against an honest
 CPU baseline. It is tested against the float64 per-path oracle in ``tests/reference.py``.
 It is a benchmark's module, not the library's: it lives beside ``scripts/bench.py``, which

@@ -1,7 +1,7 @@
 """Plain, per-path reference implementation of the path costs (the test oracle).
 
-Written from ``SPEC.md`` ("Frames and units", "Path and chromosome", "Costs") and the team's
-fixed definitions, independently of ``jaxpath.spline`` / ``jaxpath.cost``. Clarity over speed:
+Written from docs/model.md ("Terrain", "Path and chromosome", "Cost") and the team's
+fixed definitions, independently of ``jaxpath.spline`` / ``jaxpath.costs``. Clarity over speed:
 explicit Python loops over samples, float64 throughout, scipy for the B-spline and the
 bilinear lookup.
 
@@ -222,7 +222,7 @@ def path_terms(
 
     ``margin`` narrows the band to [d_min + margin, d_max - margin]. With ``stop_turns`` a
     run of coincident samples is one stop whose first sample gets the angle between the step
-    arriving at the stop and the first step leaving it (SPEC's literal rule, θ = π next to
+    arriving at the stop and the first step leaving it (the literal rule, θ = π next to
     any zero-length step, when False).
     """
     d_min, d_max = d_min + margin, d_max - margin

@@ -168,7 +168,7 @@ def test_sample_segment_and_point_costs_match_oracle(r, norm):
 
 
 def test_coincident_control_points_match_oracle():
-    # SPEC: "A zero-length segment gives theta = pi". Coincident control points give
+    # docs/model.md: a zero-length step gives theta = pi, never NaN. Coincident control points give
     # coincident samples; no angle penalty may arise from them.
     pts, counts = population(40)
     pts, counts = pts[:4].copy(), counts[:4].copy()

@@ -5,8 +5,9 @@ constraint.
 ``c_{s-1} - c_s`` and ``c_{s+1} - c_s`` (π when straight). Bound ``S - 2``.
 
 A step no longer than ``1e-5`` of the control points' extent counts as zero length (in
-float32 "coincident" samples differ by rounding noise, whose angles mean nothing). SPEC's
-rule (``stop_turns=False``) gives a sample next to a zero-length step θ = π. With
+float32 "coincident" samples differ by rounding noise, whose angles mean nothing). The
+literal rule (``stop_turns=False``, docs/model.md) gives a sample next to a zero-length step
+θ = π. With
 ``stop_turns=True`` (default) a run of coincident samples is one stop, and its first sample
 gets the angle between the direction arriving at the stop and the one leaving it, so
 repeated control points cannot hide a sharp turn.

@@ -6,7 +6,7 @@ for the same arguments. They return a :class:`~jaxpath.terrain.grid.Terrain` wit
 ``heights[iy, ix]`` (float32) min-max normalised to ``[0, height_range]`` and grid point
 ``(ix, iy)`` at world ``(ix * spacing, iy * spacing)``.
 
-The algorithms follow the descriptions in the project's SPEC ("Terrain generators") and the
+The algorithms follow the descriptions in docs/model.md ("Terrain") and the
 jMonkeyEngine classes they are named after (``HillHeightMap``, jME2 ``MidPointHeightMap`` and
 jME3 ``MidpointDisplacementHeightMap``); the code is our own, vectorised with numpy. Known,
 deliberate differences from jME are listed in each docstring.
