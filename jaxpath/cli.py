@@ -653,8 +653,12 @@ def build_parser() -> ArgumentParser:
             "population normalisation, whose costs do not compare across runs, the "
             "shortest). Writes, into --out: result.json + result.npz (every run, "
             "jaxpath.save_result), path.csv (control points), curve.csv (dense curve: u, x, "
-            "y, z, ground, clearance), path3d.png, profile.png, convergence.png and plan.toml "
-            "(the settings used, reusable with --config).\n\n"
+            "y, z, ground, clearance, distance), path3d.png, profile.png, convergence.png and "
+            "plan.toml (the settings used, reusable with --config).\n\n"
+            "Exit status: 0 when a run's best path passes the dense re-check (safe); "
+            f"{NO_SAFE_PATH} when no run found one (every file is still written, with the "
+            "verdict in result.json and 'NOT SAFE' in the plot titles); 2 for bad "
+            "arguments.\n\n"
             "Defaults: the paper's terrain 2 (hill 128x128, jaxpath.presets.PAPER_SETUPS; "
             "jaxpath.presets.default_setup) and the settings of --mode (safe by default, "
             "or paper; jaxpath.presets.MODES) with the terrain setup's overrides (n_init "
@@ -693,6 +697,40 @@ def build_parser() -> ArgumentParser:
 
 
 # ------------------------------------------------------------------------------- plan
+
+
+NO_SAFE_PATH = 3
+"""``jaxpath plan``'s exit status when no run's best path passes the dense re-check."""
+
+
+def failure_report(curve, cs, result, best: int) -> str:
+    """One line saying how run ``best``'s path fails (from its dense ``curve`` table: u, x, y,
+    z, ground, clearance, distance) and what would help."""
+    import numpy as np
+
+    clearance, distance = curve[:, 5], curve[:, 6]
+    lo, hi = int(np.argmin(clearance)), int(np.argmax(clearance))
+    seed = int(result.seeds[best])
+    if clearance[lo] <= 0:
+        what = (f"best run (seed {seed}) dips {-clearance[lo]:.4g} below the ground at "
+                f"{distance[lo]:.4g} along the path")
+        advice = "more control points (--max-points), more --generations, or a higher band"
+    elif clearance[lo] < cs.d_min:
+        what = (f"best run (seed {seed}) comes within {clearance[lo]:.4g} of the ground "
+                f"(d_min {cs.d_min:g}) at {distance[lo]:.4g} along the path")
+        advice = "more control points (--max-points), more --generations, or a smaller --d-min"
+    elif clearance[hi] > cs.d_max:
+        what = (f"best run (seed {seed}) flies {clearance[hi] - cs.d_max:.4g} above the band "
+                f"(d_max {cs.d_max:g}) at {distance[hi]:.4g} along the path")
+        advice = "a wider band (--d-max), more control points (--max-points) or --generations"
+    else:
+        broken = [n for n, ok in zip(result.constraint_names, result.dense_satisfied[best],
+                                     strict=True) if not ok]
+        what = (f"best run (seed {seed}) stays in the band vertically but breaks "
+                f"{', '.join(broken)} on the dense check")
+        advice = ("a smaller --min-angle-deg" if broken == ["turning"]
+                  else "more control points (--max-points) or --generations")
+    return f"no safe path found: {what}; try {advice}"
 
 
 def _choose_chunk(generations: int, chunk: int | None, progress: bool) -> int | None:
@@ -740,7 +778,7 @@ def _write_csv(path: Path, header: Sequence[str], rows) -> Path:
 
 
 def _curve_table(terrain, points, count, cs, samples: int):
-    """``(samples, 6)``: u, x, y, z, ground, clearance of the dense curve."""
+    """``(samples, 7)``: u, x, y, z, ground, clearance and distance along the dense curve."""
     import numpy as np
 
     from jaxpath.costs import sample_curve
@@ -751,12 +789,14 @@ def _curve_table(terrain, points, count, cs, samples: int):
     ground = np.asarray(terrain.height(c[:, 0], c[:, 1]), np.float64)
     u = np.linspace(0.0, 1.0, samples)
     c = c.astype(np.float64)
-    return np.column_stack([u, c, ground, c[:, 2] - ground])
+    distance = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))]
+    return np.column_stack([u, c, ground, c[:, 2] - ground, distance])
 
 
 def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
                  ) -> tuple[list[Path], str | None]:
-    """The three figures; returns the paths written and a warning naming any that failed."""
+    """The three figures, titled "NOT SAFE" when no run is safe; returns the paths written
+    and a warning naming any that failed."""
     try:
         from jaxpath import plotting
     except ImportError as e:
@@ -765,11 +805,15 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
     seed = int(result.seeds[best])
     cs = result.cost_settings
     runs = int(result.seeds.size)
+    safe = bool(result.dense_feasible.any())
+    if not safe:
+        title = f"NOT SAFE: {title}"
 
     def convergence():
         fig = plotting.plot_convergence(
             result.history, run=best, label=f"seed {seed}",
-            title=f"cost per generation ({cs.normalisation} normalisation)")
+            title=("" if safe else "NOT SAFE (no run passed the dense check): ")
+            + f"cost per generation ({cs.normalisation} normalisation)")
         if runs > 1:
             plotting.plot_convergence(result.history, ax=fig.axes[0], run=None,
                                       label="all runs", series=("best",))
@@ -777,7 +821,8 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
 
     figures = {
         "path3d.png": lambda: plotting.plot_path_3d(
-            terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"]),
+            terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"],
+            band=(cs.d_min, cs.d_max)),
         "profile.png": lambda: plotting.plot_plan_profile(
             terrain, ctrl, cs, title=f"{title}: best path, seed {seed}"),
         "convergence.png": convergence,
@@ -882,7 +927,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                               ([i, *map(float, row)] for i, row in enumerate(path_tab))))
     curve = _curve_table(terrain, result.best_points[best], int(result.best_counts[best]), cs,
                          result.dense_samples)
-    written.append(_write_csv(out / "curve.csv", ["u", "x", "y", "z", "ground", "clearance"],
+    written.append(_write_csv(out / "curve.csv",
+                              ["u", "x", "y", "z", "ground", "clearance", "distance"],
                               (map(float, row) for row in curve)))
     written.append(_write_text(out / "plan.toml",
                                f"# jaxpath plan: {setup.description}\n# best run: index "
@@ -900,7 +946,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
               if "length" in t else "")
     n_dense = int(np.sum(result.dense_feasible))
     n_feas = int(np.sum(result.feasible))
+    verdict = (f"SAFE: {n_dense} of {seeds.size} run(s) passed the dense re-check" if n_dense
+               else f"NOT SAFE: none of {seeds.size} run(s) passed the dense re-check")
     lines = [
+        f"verdict: {verdict}",
         f"terrain: {setup.description}",
         f"source {_fmt(source)} -> destination {_fmt(destination)}",
         f"best of {seeds.size} run(s): seed {int(result.seeds[best])} "
@@ -913,15 +962,14 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense",
         f"  wall time {result.wall_s:.1f} s (compilation included)",
     ]
-    if n_dense == 0:
-        lines.append("  no run found a dense-feasible path: try more --generations or "
-                     "--seeds, a larger --population, or --margin")
     lines.append(f"wrote {len(written)} files to {out}/:")
     lines += [f"  {p.name}" for p in written]
+    if n_dense == 0:
+        lines.append(failure_report(curve, cs, result, best))
     print("\n".join(lines))
     if warning:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    return 0
+    return 0 if n_dense else NO_SAFE_PATH
 
 
 def _fields_of(settings) -> dict[str, Any]:

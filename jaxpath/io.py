@@ -95,9 +95,10 @@ def _unflatten(cls, prefix: str, z) -> Any:
 def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
     """Save a :class:`~jaxpath.result.Result` as ``<stem>.npz`` and ``<stem>.json``.
 
-    Returns the two paths. The JSON holds the format version, the settings, the term names
-    and, per run, the seed, strategy, best path (control points), raw and normalised terms
-    by name, cost, and each constraint's verdict at the GA's samples and on the dense check.
+    Returns the two paths. The JSON holds the format version, the plan's verdict (safe when
+    any run's best path passes the dense re-check), the settings, the term names and, per
+    run, the seed, strategy, best path (control points), raw and normalised terms by name,
+    cost, and each constraint's verdict at the GA's samples and on the dense check.
     """
     stem = _stem(path)
     arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
@@ -127,6 +128,9 @@ def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
         "format": "jaxpath-result",
         "format_version": FORMAT_VERSION,
         "arrays": npz.name,
+        "verdict": {"safe": bool(result.dense_feasible.any()),
+                    "safe_runs": int(result.dense_feasible.sum()),
+                    "runs": int(result.seeds.size)},
         "term_names": list(names),
         "constraint_names": list(hard),
         "settings": settings_dict(result.cost_settings, result.ga_settings),

@@ -169,6 +169,13 @@ def _legend_title(runs: int, run: int | None) -> str:
 # ------------------------------------------------------------------------------ 3-D paths
 
 
+def out_of_band(terrain: Terrain, curve: np.ndarray, d_min: float, d_max: float) -> np.ndarray:
+    """``(M,)`` bool: the points of ``curve`` ``(M, 3)`` whose height above the (bilinear)
+    ground lies outside ``[d_min, d_max]``."""
+    clearance = curve[:, 2] - np.asarray(terrain.height(curve[:, 0], curve[:, 1]))
+    return (clearance < d_min) | (clearance > d_max)
+
+
 def plot_path_3d(
     terrain: Terrain,
     paths: Sequence[np.ndarray] | np.ndarray,
@@ -176,6 +183,7 @@ def plot_path_3d(
     ax: Axes | None = None,
     title: str | None = None,
     labels: Sequence[str] | None = None,
+    band: tuple[float, float] | None = None,
 ) -> Figure:
     """Shaded terrain surface with one or more paths in 3-D (paper figs. 9-10).
 
@@ -191,6 +199,8 @@ def plot_path_3d(
       ax: a 3-D axes (``projection="3d"``) to draw on; default a new figure.
       title: axes title.
       labels: one legend label per path (default "path 1", ...).
+      band: ``(d_min, d_max)``: draw the stretches of each curve whose height above the
+        ground lies outside this band in red (a path through a mountain is hidden by it).
 
     Returns:
       The Figure.
@@ -230,6 +240,13 @@ def plot_path_3d(
         ax.plot(ctrl[:, 0], ctrl[:, 1], ctrl[:, 2], color=colour, lw=0.8, ls="--",
                 marker="o", ms=3.5, alpha=0.85, zorder=4)
         handles.append(line)
+        if band is not None:
+            bad = np.where(out_of_band(terrain, c, *band), c[:, 2], np.nan)
+            if np.isfinite(bad).any():
+                (red,) = ax.plot(c[:, 0], c[:, 1], bad, color="red", lw=4.0, zorder=7,
+                                 label=f"out of the band [{band[0]:g}, {band[1]:g}]")
+                if i == 0:
+                    handles.append(red)
     if paths:
         src, dst = paths[0][0], paths[0][-1]
         ax.plot([src[0]], [src[1]], [src[2]], zorder=6, **_SOURCE_STYLE)
@@ -339,6 +356,10 @@ def plot_plan_profile(
                          label=f"band: ground + [{d_min:g}, {d_max:g}]")
     ax_prof.plot(s, ground, color="#5b4427", lw=1.0)
     ax_prof.plot(s, dense[:, 2], color="#1f77b4", lw=1.8, label="path altitude")
+    outside = out_of_band(terrain, dense, d_min, d_max)
+    if outside.any():
+        ax_prof.plot(s, np.where(outside, dense[:, 2], np.nan), color="red", lw=3.5,
+                     label=f"out of the band ({100 * outside.mean():.1f}% of the curve)")
     cs_s, cs_z, cs_g = s[::k], dense[::k, 2], ground[::k]
     clear = cs_z - cs_g
     out = (clear < d_min) | (clear > d_max)

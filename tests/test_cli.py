@@ -56,7 +56,9 @@ def planned(tmp_path_factory):
     """One ``jaxpath plan`` on the default (generated hill) terrain, progress on."""
     out = tmp_path_factory.mktemp("plan") / "out"
     rc, stdout, stderr = _main(["plan", *SMALL, "--out", out])
-    assert rc == 0, stderr
+    assert rc in (0, cli.NO_SAFE_PATH), stderr
+    safe = json.loads((out / "result.json").read_text())["verdict"]["safe"]
+    assert rc == (0 if safe else cli.NO_SAFE_PATH)  # the exit status says the verdict
     return out, stdout, stderr
 
 
@@ -97,8 +99,14 @@ def _check_outputs(out: Path, terrain: jaxpath.Terrain) -> jaxpath.Result:
     np.testing.assert_allclose(ctrl[:, 5], ctrl[:, 3] - ctrl[:, 4], atol=1e-3)
 
     header, curve = _read_csv(out / "curve.csv")
-    assert header == ["u", "x", "y", "z", "ground", "clearance"]
-    assert curve.shape == (r.dense_samples, 6)
+    assert header == ["u", "x", "y", "z", "ground", "clearance", "distance"]
+    assert curve.shape == (r.dense_samples, 7)
+    steps = np.linalg.norm(np.diff(curve[:, 1:4], axis=0), axis=1)
+    np.testing.assert_allclose(curve[1:, 6], np.cumsum(steps), rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(curve[-1, 6], r.dense[best, r.term_names.index("length")],
+                               rtol=1e-3)
+    assert meta["verdict"] == {"safe": bool(r.dense_feasible.any()),
+                               "safe_runs": int(r.dense_feasible.sum()), "runs": 2}
     np.testing.assert_allclose(curve[[0, -1], 1:4], r.path(best)[[0, -1]], atol=1e-2)
     ground = np.asarray(terrain.height(curve[:, 1], curve[:, 2]))
     np.testing.assert_allclose(curve[:, 4], ground, atol=1e-2)
@@ -138,7 +146,7 @@ def test_plan_npz_terrain(tmp_path):
     z = float(terrain.height(29, 30)) + 20
     rc, stdout, stderr = _main(["plan", *SETTINGS, "--terrain", path, "--out", out,
                                 "--source", 3, 4, "--destination", 29, 30, z])
-    assert rc == 0, stderr
+    assert rc in (0, cli.NO_SAFE_PATH), stderr
     r = _check_outputs(out, terrain)
     src, dst = r.path(0)[0], r.path(0)[-1]
     np.testing.assert_allclose(src, [3, 4, float(terrain.height(3, 4)) + 15], atol=1e-3)
@@ -376,12 +384,12 @@ def test_plan_fills_the_compilation_cache_and_reuses_it(tmp_path):
     cmd = [sys.executable, "-m", "jaxpath", "plan", *SMALL, "--no-progress"]
     first = subprocess.run([*cmd, "--out", str(tmp_path / "a")], capture_output=True,
                            text=True, timeout=600, env=env)
-    assert first.returncode == 0, first.stderr
+    assert first.returncode in (0, cli.NO_SAFE_PATH), first.stderr
     entries = sorted(p.name for p in cache.iterdir())
     assert any("scan" in e for e in entries) and any("init" in e for e in entries)
     second = subprocess.run([*cmd, "--out", str(tmp_path / "b")], capture_output=True,
                             text=True, timeout=600, env=env)
-    assert second.returncode == 0, second.stderr
+    assert second.returncode == first.returncode, second.stderr
     assert sorted(p.name for p in cache.iterdir()) == entries  # loaded, nothing new
     for name in ("path.csv", "curve.csv"):
         assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text()
@@ -408,3 +416,41 @@ def test_use_host_devices_splits_the_cpu_only_before_jax_starts(monkeypatch):
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match=f"count={bad!r}"):
             backend.use_host_devices(bad)
+
+
+def test_an_impossible_mission_says_so_and_exits_with_its_status(tmp_path, monkeypatch):
+    # A wall across the whole terrain, 60 above the ground: with the band 5..30 no path can
+    # cross it. Every file is written; summary, result.json and plot titles agree.
+    h = np.zeros((33, 33), np.float32)
+    h[:, 15:18] = 60.0
+    dem = tmp_path / "wall.npy"
+    np.save(dem, h)
+    titles = []
+    from jaxpath import plotting
+
+    real_save = plotting.save_figure
+
+    def save(fig, path, **kw):
+        titles.append((Path(path).name, fig._suptitle.get_text() if fig._suptitle else "",
+                       [ax.get_title() for ax in fig.axes]))
+        return real_save(fig, path, **kw)
+
+    monkeypatch.setattr(plotting, "save_figure", save)
+    out = tmp_path / "out"
+    rc, stdout, stderr = _main(["plan", "--terrain", dem, "--source", 2, 16, 15,
+                                "--destination", 30, 16, 15, "--seeds", 2,
+                                "--generations", 20, "--population", 20, "--no-progress",
+                                "--out", out])
+    assert rc == cli.NO_SAFE_PATH == 3, stderr
+    assert stdout.startswith("verdict: NOT SAFE: none of 2 run(s) passed the dense re-check")
+    last = stdout.strip().splitlines()[-1]
+    assert last.startswith("no safe path found: best run (seed ")
+    assert "try " in last
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["verdict"] == {"safe": False, "safe_runs": 0, "runs": 2}
+    assert not any(run["dense_feasible"] for run in meta["runs"])
+    for name in FILES:
+        assert (out / name).is_file(), name
+    assert len(titles) == 3
+    for name, sup, axes in titles:
+        assert "NOT SAFE" in sup or any("NOT SAFE" in t for t in axes), (name, sup, axes)
