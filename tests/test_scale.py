@@ -2,8 +2,9 @@
 equal the single-device, single-process run.
 
 The device count and ``jax.distributed`` must be set before JAX starts, so every compared
-run is a fresh subprocess (the same tiny worker script, compiled with
-``jax_disable_most_optimizations`` in all of them) that saves its result with
+run is a fresh subprocess (the same tiny worker script, compiled as users' programs are:
+with XLA's optimisations off, the partitioned program rounds coordinates differently) that
+saves its result with
 ``jaxpath.save_result``; the test compares the files.
 """
 
@@ -30,7 +31,6 @@ TIMEOUT = 240  # seconds, for each group of subprocesses started together
 WORKER = textwrap.dedent('''
     import sys
     import jax
-    jax.config.update("jax_disable_most_optimizations", True)  # compile fast; same in all
     mode, out = sys.argv[1], sys.argv[2]
     if mode == "dist":
         from jaxpath import distributed
@@ -64,14 +64,13 @@ WORKER = textwrap.dedent('''
         jaxpath.save_result(jaxpath.run(ts, src, dst, cs, gs, **kw), out + "_batch")
 ''')
 
-# Float sums, divisions and fused multiply-adds may differ in the last bit between a program
-# compiled for one device and its SPMD-partitioned form (XLA fuses and simplifies them
-# differently), so costs, raw terms and coordinates are compared to float tolerance; every
-# decision (control-point counts, constraint verdicts, keys, strategies) must still be
-# bit-identical.
+# Float sums and divisions may differ in the last bit between a program compiled for one
+# device and its SPMD-partitioned form (XLA fuses and simplifies them differently), so the
+# costs and raw terms are compared to float tolerance; every decision (the chromosomes,
+# counts, verdicts, keys) must still be bit-identical.
 FLOATS = ("final.cost", "final.rank", "history.best_cost", "history.mean_cost",
           "final.raw", "final.scaled", "history.best_terms", "best_terms", "best_normalised",
-          "best_cost", "dense", "best_points", "final.points")
+          "best_cost")
 
 
 def _env(devices: int) -> dict[str, str]:
