@@ -7,13 +7,12 @@ whose settings are the paper's mode (:data:`jaxpath.presets.PAPER_COST` and
 :data:`FULL` / :data:`QUICK` (population, generations, seeds, the control-point sweep).
 :data:`PAPER_TABLES` holds the paper's own table values, written beside ours.
 
-Batching. ``GASettings`` and ``CostSettings`` are static under ``jit`` and the batch size is
-a shape, so each distinct ``(settings, batch size)`` compiles its own program (seconds on a
-small CPU), while terrains of one grid shape, endpoints, seeds, strategies, ``n_init`` and
-the threshold are traced and share it (:func:`jaxpath.ga.program_settings`).
-:func:`reproduce` therefore runs the *whole grid* as one :func:`jaxpath.run` call per
-(terrain, ``n_init``) with all four strategies x all seeds in the batch and one cost setting
-throughout: every call runs the same compiled program. From those calls:
+Batching. Only shapes and structure compile (the batch size, population, samples, the
+control-point range, which terms exist); terrains of one grid shape, endpoints, seeds,
+strategies, ``n_init``, the threshold, weights, band and rates are traced and share a program.
+:func:`reproduce` runs the *whole grid* as one :func:`jaxpath.run` call per (terrain,
+``n_init``) with all four strategies x all seeds in the batch: every call runs the same
+compiled program. From those calls:
 
 - figures 3-6 (convergence) are the ``update`` runs at the setup's ``n_init``,
 - tables 1-2 are all four strategies at the setup's ``n_init``,
