@@ -655,7 +655,9 @@ def build_parser() -> ArgumentParser:
             "jaxpath.save_result), path.csv (control points), curve.csv (dense curve: u, x, "
             "y, z, ground, clearance, distance), path3d.png, profile.png, convergence.png and "
             "plan.toml (the settings used, reusable with --config).\n\n"
-            "Exit status: 0 when a run's best path passes the dense re-check (safe); "
+            "Exit status: 0 when a run's best path is safe (it passes the dense re-check and "
+            "its clearance is certified inside the band over the whole curve, "
+            "jaxpath.certify); "
             f"{NO_SAFE_PATH} when no run found one (every file is still written, with the "
             "verdict in result.json and 'NOT SAFE' in the plot titles); 2 for bad "
             "arguments.\n\n"
@@ -703,30 +705,33 @@ NO_SAFE_PATH = 3
 """``jaxpath plan``'s exit status when no run's best path passes the dense re-check."""
 
 
-def failure_report(curve, cs, result, best: int) -> str:
-    """One line saying how run ``best``'s path fails (from its dense ``curve`` table: u, x, y,
-    z, ground, clearance, distance) and what would help."""
-    import numpy as np
-
-    clearance, distance = curve[:, 5], curve[:, 6]
-    lo, hi = int(np.argmin(clearance)), int(np.argmax(clearance))
+def failure_report(cs, result, best: int) -> str:
+    """One line saying how run ``best``'s path fails (from its certificate and dense check)
+    and what would help."""
+    c = result.certificate
+    lo, hi, bound = c.clearance_min[best], c.clearance_max[best], c.bound[best]
     seed = int(result.seeds[best])
-    if clearance[lo] <= 0:
-        what = (f"best run (seed {seed}) dips {-clearance[lo]:.4g} below the ground at "
-                f"{distance[lo]:.4g} along the path")
+    if lo <= 0:
+        what = (f"best run (seed {seed}) dips {-lo:.4g} below the ground at {c.at_min[best]:.4g} "
+                "along the path")
         advice = "more control points (--max-points), more --generations, or a higher band"
-    elif clearance[lo] < cs.d_min:
-        what = (f"best run (seed {seed}) comes within {clearance[lo]:.4g} of the ground "
-                f"(d_min {cs.d_min:g}) at {distance[lo]:.4g} along the path")
+    elif lo < cs.d_min:
+        what = (f"best run (seed {seed}) comes within {lo:.4g} of the ground (d_min "
+                f"{cs.d_min:g}) at {c.at_min[best]:.4g} along the path")
         advice = "more control points (--max-points), more --generations, or a smaller --d-min"
-    elif clearance[hi] > cs.d_max:
-        what = (f"best run (seed {seed}) flies {clearance[hi] - cs.d_max:.4g} above the band "
-                f"(d_max {cs.d_max:g}) at {distance[hi]:.4g} along the path")
+    elif hi > cs.d_max:
+        what = (f"best run (seed {seed}) flies {hi - cs.d_max:.4g} above the band (d_max "
+                f"{cs.d_max:g}) at {c.at_max[best]:.4g} along the path")
         advice = "a wider band (--d-max), more control points (--max-points) or --generations"
+    elif not c.certified[best]:
+        what = (f"best run (seed {seed}) stays in the band at all {c.samples} checked samples, "
+                f"but between them its clearance is only certified within {bound:.3g} of "
+                f"them ({lo - bound:.4g} to {hi + bound:.4g})")
+        advice = "a larger --margin or a wider band"
     else:
         broken = [n for n, ok in zip(result.constraint_names, result.dense_satisfied[best],
                                      strict=True) if not ok]
-        what = (f"best run (seed {seed}) stays in the band vertically but breaks "
+        what = (f"best run (seed {seed}) has a certified clearance but breaks "
                 f"{', '.join(broken)} on the dense check")
         advice = ("a smaller --min-angle-deg" if broken == ["turning"]
                   else "more control points (--max-points) or --generations")
@@ -748,7 +753,8 @@ def _choose_chunk(generations: int, chunk: int | None, progress: bool) -> int | 
 
 
 def best_run(result) -> int:
-    """Index of the best run: dense-feasible first, then feasible at S samples, then the
+    """Index of the best run: safe (certified) first, then dense-feasible, then feasible at S
+    samples, then the
     lowest cost (bounds normalisation) or the shortest path (population normalisation,
     whose costs are relative to each run's population)."""
     import numpy as np
@@ -761,7 +767,8 @@ def best_run(result) -> int:
         score = np.where(np.isfinite(score), score, violation)
     else:
         score = np.asarray(result.best_cost)
-    order = np.lexsort((score, ~np.asarray(result.feasible), ~np.asarray(result.dense_feasible)))
+    order = np.lexsort((score, ~np.asarray(result.feasible), ~np.asarray(result.dense_feasible),
+                        ~np.asarray(result.safe)))
     return int(order[0])
 
 
@@ -805,7 +812,7 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
     seed = int(result.seeds[best])
     cs = result.cost_settings
     runs = int(result.seeds.size)
-    safe = bool(result.dense_feasible.any())
+    safe = bool(result.safe.any())
     if not safe:
         title = f"NOT SAFE: {title}"
 
@@ -946,8 +953,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
               if "length" in t else "")
     n_dense = int(np.sum(result.dense_feasible))
     n_feas = int(np.sum(result.feasible))
-    verdict = (f"SAFE: {n_dense} of {seeds.size} run(s) passed the dense re-check" if n_dense
-               else f"NOT SAFE: none of {seeds.size} run(s) passed the dense re-check")
+    n_safe = int(np.sum(result.safe))
+    cert = result.certificate
+    verdict = (f"SAFE: {n_safe} of {seeds.size} run(s) certified" if n_safe
+               else f"NOT SAFE: none of {seeds.size} run(s) certified")
     lines = [
         f"verdict: {verdict}",
         f"terrain: {setup.description}",
@@ -959,17 +968,22 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         "samples)",
         f"  {length}{len(ctrl)} control points, cost {result.best_cost[best]:.5f}",
         f"  terms: {terms_text(t)}; dense: {terms_text(d)}",
-        f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense",
+        f"  clearance over the whole curve: {cert.clearance_min[best]:.4g} to "
+        f"{cert.clearance_max[best]:.4g} above the ground at {cert.samples} samples, within "
+        f"{cert.bound[best]:.3g} between them (band [{cs.d_min:g}, {cs.d_max:g}]): "
+        f"{'certified' if cert.certified[best] else 'not certified'}",
+        f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense, "
+        f"{n_safe}/{seeds.size} certified",
         f"  wall time {result.wall_s:.1f} s (compilation included)",
     ]
     lines.append(f"wrote {len(written)} files to {out}/:")
     lines += [f"  {p.name}" for p in written]
-    if n_dense == 0:
-        lines.append(failure_report(curve, cs, result, best))
+    if n_safe == 0:
+        lines.append(failure_report(cs, result, best))
     print("\n".join(lines))
     if warning:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    return 0 if n_dense else NO_SAFE_PATH
+    return 0 if n_safe else NO_SAFE_PATH
 
 
 def _fields_of(settings) -> dict[str, Any]:

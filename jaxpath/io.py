@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxpath.certify import Certificate
 from jaxpath.costs import CostSettings
 from jaxpath.ga import STRATEGIES, GASettings, GAState, Records
 from jaxpath.result import Result
@@ -96,17 +97,21 @@ def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
     """Save a :class:`~jaxpath.result.Result` as ``<stem>.npz`` and ``<stem>.json``.
 
     Returns the two paths. The JSON holds the format version, the plan's verdict (safe when
-    any run's best path passes the dense re-check), the settings, the term names and, per
+    any run's best path passes the dense re-check and its clearance is certified), the
+    settings, the term names and, per
     run, the seed, strategy, best path (control points), raw and normalised terms by name,
-    cost, and each constraint's verdict at the GA's samples and on the dense check.
+    cost, each constraint's verdict at the GA's samples and on the dense check, and the
+    certified clearance (sampled range, bound, verdict).
     """
     stem = _stem(path)
     arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
     arrays.update(_flatten("history", result.history))
     arrays.update(_flatten("final", result.final))
+    arrays.update(_flatten("certificate", result.certificate))
     npz, js = stem.with_suffix(".npz"), stem.with_suffix(".json")
     _write_npz(npz, arrays)
     names, hard = result.term_names, result.constraint_names
+    cert = result.certificate
 
     def by_name(keys, row, cast=float):
         return {k: cast(v) for k, v in zip(keys, row, strict=True)}
@@ -123,14 +128,17 @@ def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
         "dense_terms": by_name(names, result.dense[i]),
         "dense_satisfied": by_name(hard, result.dense_satisfied[i], bool),
         "dense_feasible": bool(result.dense_feasible[i]),
+        "clearance": {"min": float(cert.clearance_min[i]), "max": float(cert.clearance_max[i]),
+                      "at_min": float(cert.at_min[i]), "at_max": float(cert.at_max[i]),
+                      "bound": float(cert.bound[i]), "certified": bool(cert.certified[i])},
+        "safe": bool(result.safe[i]),
     } for i in range(result.seeds.size)]
     _write_json(js, {
         "format": "jaxpath-result",
         "format_version": FORMAT_VERSION,
         "arrays": npz.name,
-        "verdict": {"safe": bool(result.dense_feasible.any()),
-                    "safe_runs": int(result.dense_feasible.sum()),
-                    "runs": int(result.seeds.size)},
+        "verdict": {"safe": bool(result.safe.any()), "safe_runs": int(result.safe.sum()),
+                    "runs": int(result.seeds.size), "certified_samples": cert.samples},
         "term_names": list(names),
         "constraint_names": list(hard),
         "settings": settings_dict(result.cost_settings, result.ga_settings),
@@ -175,6 +183,8 @@ def load_result(path: str | Path) -> Result:
             history=_unflatten(Records, "history", z),
             final=_unflatten(GAState, "final", z),
             dense_samples=int(meta["dense_samples"]),
+            certificate=dataclasses.replace(_unflatten(Certificate, "certificate", z),
+                                            samples=int(meta["verdict"]["certified_samples"])),
             cost_settings=cs,
             ga_settings=gs,
             wall_s=float(meta["wall_s"]),

@@ -32,6 +32,7 @@ from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga, io
 from jaxpath.backend import COMPILER_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS
+from jaxpath.certify import certify
 from jaxpath.costs import CostSettings, check_population, evaluate_population
 from jaxpath.ga import Config, GASettings, GAState, Problem, Records
 from jaxpath.mission import Mission
@@ -502,11 +503,13 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
 
 
 def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
-    """Each run's best path that passes the dense re-check.
+    """Each run's best path that is certified and passes the dense re-check.
 
     The ``candidates`` best-ranked individuals of every run are re-checked on the dense
-    curve and the best-ranked dense-feasible one is chosen (the best-ranked one when none
-    is). Returns ``(index (B,), dense raw (B, T), dense satisfied (B, C), samples)``.
+    curve (every cost constraint) and certified (:func:`jaxpath.certify.certify`: the
+    clearance over the whole curve); the best-ranked one that passes both is chosen, else
+    the best-ranked one passing the dense re-check, else the best-ranked one. Returns
+    ``(index (B,), dense raw (B, T), dense satisfied (B, C), dense samples, certificate)``.
     """
     runs, pop = state.rank.shape
     k = min(candidates, pop)
@@ -517,11 +520,17 @@ def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: i
     if terrain.heights.ndim == 3:
         terrain = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
     raw, sat, n_dense = dense_check(terrain, pts, cnt, cs)
+    cert = certify(terrain, pts, cnt, d_min=cs.d_min, d_max=cs.d_max,
+                   min_points=cs.min_points, max_points=cs.max_points)
     raw, sat = raw.reshape(runs, k, -1), sat.reshape(runs, k, -1)
-    ok = sat.all(axis=-1)
-    pick = np.where(ok.any(axis=1), np.argmax(ok, axis=1), 0)
+    dense_ok = sat.all(axis=-1)
+    safe = dense_ok & cert.certified.reshape(runs, k)
+    pick = np.where(safe.any(axis=1), np.argmax(safe, axis=1),
+                    np.where(dense_ok.any(axis=1), np.argmax(dense_ok, axis=1), 0))
     r = np.arange(runs)
-    return order[r, pick], raw[r, pick], sat[r, pick], n_dense
+    flat = r * k + pick
+    cert = jax.tree.map(lambda x: x[flat], cert)
+    return order[r, pick], raw[r, pick], sat[r, pick], n_dense, cert
 
 
 def result_of(evo: Evolution, t0: float | None = None) -> Result:
@@ -529,7 +538,7 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     ``t0``: the ``time.perf_counter()`` the run started at (for ``wall_s``)."""
     inputs, state = evo.inputs, evo.state
     cs = inputs.cost_settings
-    b, dense, dense_sat, n_dense = _pick_best(inputs.terrain, state, cs)
+    b, dense, dense_sat, n_dense, cert = _pick_best(inputs.terrain, state, cs)
     rows = np.arange(inputs.seeds.size)
     terms = cs.terms()
     scaled = state.scaled[rows, b]
@@ -554,6 +563,7 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
         dense=dense,
         dense_satisfied=dense_sat,
         dense_samples=n_dense,
+        certificate=cert,
         seeds=inputs.seeds,
         strategies=inputs.strategies,
         cost_settings=cs,

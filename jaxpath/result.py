@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 
+from jaxpath.certify import Certificate
 from jaxpath.costs import CostSettings
 from jaxpath.ga import GASettings, GAState, Records
 
@@ -27,6 +28,8 @@ class Result:
       final: the final :class:`~jaxpath.ga.GAState` (``(B, ...)`` leaves).
       dense: ``(B, T)`` raw terms of the best paths on the dense re-check (true band, no
         margin); dense_satisfied: ``(B, C)``; dense_samples: its sample count.
+      certificate: the best paths' clearance over their whole curves
+        (:class:`~jaxpath.certify.Certificate`: sampled range, bound, verdict).
       seeds: ``(B,)``; strategies: ``(B,)`` strategy indices.
       cost_settings, ga_settings: the settings.
       wall_s: wall time of the run (compile included).
@@ -45,6 +48,7 @@ class Result:
     dense: np.ndarray
     dense_satisfied: np.ndarray
     dense_samples: int
+    certificate: Certificate
     seeds: np.ndarray
     strategies: np.ndarray
     cost_settings: CostSettings
@@ -60,6 +64,12 @@ class Result:
     def dense_feasible(self) -> np.ndarray:
         """``(B,)`` bool: the best path satisfies every constraint on the dense curve."""
         return self.dense_satisfied.all(axis=1)
+
+    @property
+    def safe(self) -> np.ndarray:
+        """``(B,)`` bool: the best path passes the dense re-check and its clearance is
+        certified inside the band over the whole curve."""
+        return self.dense_feasible & self.certificate.certified
 
     def terms(self, i: int = 0, *, dense: bool = False) -> dict[str, float]:
         """Run ``i``'s raw terms by name (at the GA's samples, or on the dense check)."""

@@ -105,8 +105,12 @@ def _check_outputs(out: Path, terrain: jaxpath.Terrain) -> jaxpath.Result:
     np.testing.assert_allclose(curve[1:, 6], np.cumsum(steps), rtol=1e-4, atol=1e-3)
     np.testing.assert_allclose(curve[-1, 6], r.dense[best, r.term_names.index("length")],
                                rtol=1e-3)
-    assert meta["verdict"] == {"safe": bool(r.dense_feasible.any()),
-                               "safe_runs": int(r.dense_feasible.sum()), "runs": 2}
+    assert meta["verdict"] == {"safe": bool(r.safe.any()), "safe_runs": int(r.safe.sum()),
+                               "runs": 2, "certified_samples": r.certificate.samples}
+    for i, run in enumerate(meta["runs"]):
+        assert run["safe"] == bool(r.safe[i])
+        assert run["clearance"]["certified"] == bool(r.certificate.certified[i])
+        np.testing.assert_allclose(run["clearance"]["min"], r.certificate.clearance_min[i])
     np.testing.assert_allclose(curve[[0, -1], 1:4], r.path(best)[[0, -1]], atol=1e-2)
     ground = np.asarray(terrain.height(curve[:, 1], curve[:, 2]))
     np.testing.assert_allclose(curve[:, 4], ground, atol=1e-2)
@@ -442,12 +446,12 @@ def test_an_impossible_mission_says_so_and_exits_with_its_status(tmp_path, monke
                                 "--generations", 20, "--population", 20, "--no-progress",
                                 "--out", out])
     assert rc == cli.NO_SAFE_PATH == 3, stderr
-    assert stdout.startswith("verdict: NOT SAFE: none of 2 run(s) passed the dense re-check")
+    assert stdout.startswith("verdict: NOT SAFE: none of 2 run(s) certified")
     last = stdout.strip().splitlines()[-1]
     assert last.startswith("no safe path found: best run (seed ")
     assert "try " in last
     meta = json.loads((out / "result.json").read_text())
-    assert meta["verdict"] == {"safe": False, "safe_runs": 0, "runs": 2}
+    assert meta["verdict"]["safe"] is False and meta["verdict"]["safe_runs"] == 0
     assert not any(run["dense_feasible"] for run in meta["runs"])
     for name in FILES:
         assert (out / name).is_file(), name

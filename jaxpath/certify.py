@@ -1,0 +1,194 @@
+"""The clearance certificate: a path's height above the ground over its whole curve, with a
+stated bound on what can lie between two checked samples.
+
+Validity is checked apart from the cost (as OMPL checks motions at a stated resolution):
+the GA's terms see S samples, so a path they call feasible can still clip the ground between
+them. For a path ``c(u) = (x, y, z)(u)``, ``u`` in [0, 1], its height above the ground is
+``g(u) = z(u) - h(x(u), y(u))`` with ``h`` the terrain's bilinear interpolation. Then
+
+- ``|h(p) - h(q)| <= L_h |p - q|`` with ``L_h`` the largest gradient of ``h`` over the grid's
+  cells (bilinear: within a cell ``|dh/dx|`` is at most the larger of the cell's two x-edge
+  slopes, likewise y), so ``L_h = max over cells of sqrt(sx^2 + sy^2)``;
+- the curve's derivative is a quadratic B-spline whose control points are
+  ``Q_i = 3 (P_{i+1} - P_i) / (t_{i+4} - t_{i+1})``; by the convex hull property
+  ``|z'| <= max_i |Q_i,z|`` and ``|(x', y')| <= max_i |Q_i,xy|``;
+- so ``|g'| <= L_g = max |Q_z| + L_h max |Q_xy|``, and between samples ``u_k``, ``u_{k+1}``
+  ``Δu`` apart, ``g`` lies within ``bound = L_g Δu / 2`` of the nearer sample's value.
+
+A path is *certified* when the smallest sampled height minus the bound is at least ``d_min``
+and the largest plus the bound at most ``d_max``: then every point of the curve, not only
+the samples, flies inside the band (and above the ground). The sample count is chosen per
+batch so that the bound is at most ``tolerance`` (default a twentieth of the band's width),
+from 1000 up to :data:`MAX_SAMPLES`. The count is traced: the curve is evaluated by de Boor's
+algorithm at the block's parameters, :data:`BLOCK` samples at a time, so no count compiles
+anew.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxpath import spline
+from jaxpath.backend import jit
+from jaxpath.terrain import Terrain, height_at
+
+__all__ = ["MAX_SAMPLES", "Certificate", "certify", "slope_bound", "speed_bounds"]
+
+MAX_SAMPLES = 1_000_000
+"""Most samples per path the certificate takes (the bound grows beyond it, and is reported)."""
+
+
+@functools.partial(jax.tree_util.register_dataclass,
+                   data_fields=["clearance_min", "clearance_max", "at_min", "at_max", "bound",
+                                "certified"], meta_fields=["samples"])
+@dataclasses.dataclass(frozen=True)
+class Certificate:
+    """The certified clearance of B paths (NumPy arrays lead with B).
+
+    Attributes:
+      samples: curve samples per path that were checked.
+      clearance_min, clearance_max: ``(B,)`` the smallest and largest sampled height above
+        the ground (terrain units).
+      at_min, at_max: ``(B,)`` the distance along the path (terrain units) where they lie.
+      bound: ``(B,)`` between two samples the height lies within ``bound`` of the nearer
+        sample's: over the whole curve it is in ``[clearance_min - bound, clearance_max +
+        bound]``.
+      certified: ``(B,)`` bool, that interval lies inside ``[d_min, d_max]``.
+    """
+
+    samples: int
+    clearance_min: np.ndarray
+    clearance_max: np.ndarray
+    at_min: np.ndarray
+    at_max: np.ndarray
+    bound: np.ndarray
+    certified: np.ndarray
+
+
+def slope_bound(heights: np.ndarray, spacing) -> float:
+    """The largest gradient ``|∇h|`` of the bilinear terrain over its cells (see above)."""
+    h = np.asarray(heights, np.float64)
+    dx, dy = (float(v) for v in np.asarray(spacing, np.float64))
+    sx = np.abs(np.diff(h, axis=1)) / dx  # (ny, nx - 1): slopes along the x-edges
+    sy = np.abs(np.diff(h, axis=0)) / dy  # (ny - 1, nx)
+    cell_x = np.maximum(sx[:-1], sx[1:])  # (ny - 1, nx - 1): a cell's two x-edges
+    cell_y = np.maximum(sy[:, :-1], sy[:, 1:])
+    return float(np.sqrt(cell_x**2 + cell_y**2).max())
+
+
+def speed_bounds(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``(B, 2)``: bounds on ``|(x', y')(u)|`` and ``|z'(u)|`` of each path's curve, from the
+    derivative's control points."""
+    pts = np.asarray(points, np.float64)
+    out = np.zeros((pts.shape[0], 2))
+    for n in np.unique(counts):  # one knot vector per count
+        rows = np.flatnonzero(counts == n)
+        t = spline.knots(int(n))
+        p = pts[rows, :n]
+        q = 3.0 * np.diff(p, axis=1) / (t[4:n + 3] - t[1:n])[None, :, None]  # (R, n - 1, 3)
+        out[rows, 0] = np.linalg.norm(q[..., :2], axis=-1).max(axis=1)
+        out[rows, 1] = np.abs(q[..., 2]).max(axis=1)
+    return out
+
+
+BLOCK = 2048
+"""Curve samples per path evaluated at a time (the loop over blocks runs as many trips as the
+sample count needs, so any count runs the same compiled program)."""
+
+
+def _curve_at(points: jax.Array, counts: jax.Array, u: jax.Array) -> jax.Array:
+    """``(B, K, 3)``: each path's clamped cubic B-spline at its parameters ``u`` ``(B, K)``,
+    by de Boor's algorithm on the knots ``t_i = clip((i - 3) / (n - 3), 0, 1)``."""
+    n = counts[:, None].astype(jnp.float32)  # (B, 1)
+    span = jnp.clip(jnp.floor(u * (n - 3)).astype(jnp.int32) + 3, 3, counts[:, None] - 1)
+
+    def knot(i):
+        return jnp.clip((i - 3).astype(jnp.float32) / (n - 3), 0.0, 1.0)
+
+    d = [jnp.take_along_axis(points, (span - 3 + k)[..., None], axis=1) for k in range(4)]
+    for r in range(1, 4):
+        for k in range(3, r - 1, -1):  # d_k over the control points span - 3 + k
+            i = span - 3 + k
+            lo, hi = knot(i), knot(i + 4 - r)
+            a = ((u - lo) / jnp.where(hi > lo, hi - lo, 1.0))[..., None]
+            d[k] = (1.0 - a) * d[k - 1] + a * d[k]
+    return d[3]
+
+
+@functools.partial(jit, static_argnames=("batched",))
+def _clearance_range(terrain, points, counts, samples, *, batched):
+    """Per path: min and max height above the ground over ``samples`` (traced) evenly spaced
+    parameters, and the distance along the sampled curve where each lies."""
+    b = points.shape[0]
+    k = jnp.arange(BLOCK)
+    inf = jnp.full((b,), jnp.inf, jnp.float32)
+
+    def ground(c):
+        if batched:  # path i on terrain i
+            return jax.vmap(lambda t, x, y: height_at(t, x, y))(terrain, c[..., 0], c[..., 1])
+        return height_at(terrain, c[..., 0], c[..., 1])
+
+    def block(i, carry):
+        lo, at_lo, hi, at_hi, last, dist = carry
+        idx = i * BLOCK + k
+        live = idx < samples
+        u = jnp.minimum(idx, samples - 1).astype(jnp.float32) / (samples - 1)
+        c = _curve_at(points, counts, jnp.broadcast_to(u, (b, BLOCK)))
+        steps = jnp.linalg.norm(jnp.diff(jnp.concatenate([last[:, None], c], 1), axis=1), axis=-1)
+        along = dist[:, None] + jnp.cumsum(jnp.where(live, steps, 0.0), axis=1)
+        g = c[..., 2] - ground(c)
+        g_lo, g_hi = jnp.where(live, g, jnp.inf), jnp.where(live, g, -jnp.inf)
+        j_lo, j_hi = jnp.argmin(g_lo, axis=1), jnp.argmax(g_hi, axis=1)
+        pick = functools.partial(jnp.take_along_axis, axis=1)
+        b_lo, b_hi = pick(g_lo, j_lo[:, None])[:, 0], pick(g_hi, j_hi[:, None])[:, 0]
+        at_b_lo, at_b_hi = pick(along, j_lo[:, None])[:, 0], pick(along, j_hi[:, None])[:, 0]
+        return (jnp.minimum(lo, b_lo), jnp.where(b_lo < lo, at_b_lo, at_lo),
+                jnp.maximum(hi, b_hi), jnp.where(b_hi > hi, at_b_hi, at_hi),
+                c[:, -1], along[:, -1])
+
+    start = (inf, jnp.zeros_like(inf), -inf, jnp.zeros_like(inf), points[:, 0],
+             jnp.zeros_like(inf))
+    lo, at_lo, hi, at_hi, _, _ = jax.lax.fori_loop(0, -(-samples // BLOCK), block, start)
+    return lo, hi, at_lo, at_hi
+
+
+def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
+            min_points: int, max_points: int, tolerance: float | None = None,
+            samples: int | None = None) -> Certificate:
+    """Certify B padded paths ``points`` ``(B, max_points, 3)``, ``counts`` ``(B,)`` against
+    the band ``[d_min, d_max]`` (``terrain`` may be a batch of B terrains, path i on
+    terrain i).
+
+    ``samples``: the curve samples to check (default: enough for a bound of at most
+    ``tolerance``, default ``(d_max - d_min) / 20``, from 1000 to :data:`MAX_SAMPLES`; the
+    count is traced, so any count runs the same compiled program).
+    """
+    points = np.asarray(points, np.float32)
+    counts = np.asarray(counts, np.int32)
+    heights = np.asarray(terrain.heights)
+    spacing = np.asarray(terrain.spacing)
+    if heights.ndim == 3:
+        slope = np.array([slope_bound(h, s) for h, s in zip(heights, spacing, strict=True)])
+    else:
+        slope = np.full(points.shape[0], slope_bound(heights, spacing))
+    speed = speed_bounds(points, counts)
+    rate = speed[:, 1] + slope * speed[:, 0]  # L_g per path: |dg/du|
+    tol = (d_max - d_min) / 20.0 if tolerance is None else float(tolerance)
+    if not tol > 0:
+        raise ValueError(f"tolerance={tolerance!r} must be > 0")
+    if samples is None:
+        need = math.ceil(float(rate.max()) / (2.0 * tol)) + 1
+        samples = min(MAX_SAMPLES, max(1000, need))
+    lo, hi, at_lo, at_hi = (np.asarray(v, np.float64) for v in _clearance_range(
+        terrain, jnp.asarray(points), jnp.asarray(counts), jnp.int32(samples),
+        batched=heights.ndim == 3))
+    bound = rate / (2.0 * (samples - 1))
+    certified = (lo - bound >= d_min) & (hi + bound <= d_max)
+    return Certificate(samples=int(samples), clearance_min=lo, clearance_max=hi, at_min=at_lo,
+                       at_max=at_hi, bound=bound, certified=certified)
