@@ -498,13 +498,41 @@ def test_load_geotiff_tiepoint_not_at_origin_and_geographic(tmp_path: Path) -> N
     np.testing.assert_allclose(np.asarray(t.spacing), [0.001, 0.001], rtol=1e-6)
 
 
-def test_load_geotiff_nodata_filled_with_min(tmp_path: Path) -> None:
+def test_load_geotiff_nodata_are_obstacles(tmp_path: Path) -> None:
     data = np.array([[5.0, -9999.0, 7.0], [3.0, 4.0, np.nan]], dtype=np.float32)
     f = tmp_path / "nd.tif"
     _write_geotiff(f, data, (1.0, 1.0, 0.0), (0, 0, 0, 0.0, 0.0, 0), nodata=-9999)
-    with pytest.warns(UserWarning, match="2 nodata/NaN cells filled .* 3.0"):
+    with pytest.warns(UserWarning, match="2 nodata/NaN cells treated as obstacles.* 7.0"):
         t = load(f)
-    np.testing.assert_array_equal(_h(t), [[3.0, 4.0, 3.0], [5.0, 3.0, 7.0]])
+    np.testing.assert_array_equal(_h(t), [[3.0, 4.0, 7.0], [5.0, 7.0, 7.0]])
+
+
+def test_heights_below_zero_are_sea_floored_at_zero_by_default(tmp_path: Path) -> None:
+    h = np.array([[-40.0, -5.0, 0.0], [10.0, 25.0, -1.0]])
+    np.save(tmp_path / "bathy.npy", h)
+    with pytest.warns(UserWarning, match=r"3 cells below 0 \(down to -40\): taken as sea"):
+        t = load(tmp_path / "bathy.npy")
+    np.testing.assert_array_equal(_h(t), np.maximum(h, 0.0))
+    kept = load(tmp_path / "bathy.npy", sea_floor=False)
+    np.testing.assert_array_equal(_h(kept), h)
+    import warnings as _w
+
+    with _w.catch_warnings():
+        _w.simplefilter("error")  # explicit: no warning
+        np.testing.assert_array_equal(_h(load(tmp_path / "bathy.npy", sea_floor=True)),
+                                      np.maximum(h, 0.0))
+        np.save(tmp_path / "land.npy", np.abs(h))  # no height below 0: untouched, no warning
+        np.testing.assert_array_equal(_h(load(tmp_path / "land.npy")), np.abs(h))
+    with pytest.raises(ValueError, match="sea_floor must be None, True or False"):
+        load(tmp_path / "bathy.npy", sea_floor="yes")
+
+
+def test_topobathy_plans_above_the_sea_surface():
+    from matplotlib.cbook import get_sample_data
+
+    with pytest.warns(UserWarning, match="taken as sea"):
+        t = load(get_sample_data("topobathy.npz", asfileobj=False))
+    assert float(np.asarray(t.heights).min()) == 0.0
 
 
 def test_load_tiff_without_geotags(tmp_path: Path) -> None:
@@ -535,7 +563,7 @@ def test_load_matplotlib_topobathy() -> None:
     from matplotlib.cbook import get_sample_data
 
     f = get_sample_data("topobathy.npz", asfileobj=False)
-    t = load(f)
+    t = load(f, sea_floor=False)  # the sea bed as stored
     h = _h(t)
     assert t.shape == (91, 120) and np.all(np.isfinite(h))
     # 1/30 deg of longitude and ~0.0219 deg of latitude at 49 N: ~2.43 km square cells.

@@ -81,6 +81,7 @@ def load(
     key: str | None = None,
     height_scale: float = 1.0,
     geographic: bool | None = None,
+    sea_floor: bool | None = None,
 ) -> Terrain:
     """Load a heightmap file into a :class:`Terrain` (chosen by the file's extension).
 
@@ -131,9 +132,9 @@ def load(
       model (``GTModelTypeGeoKey`` = 2) is converted to metres as above unless
       ``geographic=False``. Without geotags: spacing 1, origin ``(0, 0)``, rows flipped
       (row 0 is the top of the image). Nodata: cells equal to ``GDAL_NODATA`` (42113), and
-      NaN cells, are filled with the minimum valid height, with a ``UserWarning`` giving the
-      count (for path planning a filled void reads as low, open ground: check the warning);
-      a raster with no valid cell raises ``ValueError``.
+      NaN cells, are obstacles: filled with the highest valid height, with a ``UserWarning``
+      giving the count (a void is not taken as open ground); a raster with no valid cell
+      raises ``ValueError``.
 
     Args:
       path: the file. Its extension (case-insensitive) picks the format.
@@ -145,6 +146,10 @@ def load(
         positive-down depths into heights). Default 1.
       geographic: whether an ``.npz``/GeoTIFF's coordinates are longitude/latitude degrees to
         convert to metres. Default ``None``: detect (see above).
+      sea_floor: heights below 0 are taken as below the sea surface: ``True`` raises them to
+        0 (the sea surface is the floor a path flies above), ``False`` keeps the sea bed.
+        Default ``None``: on, with a ``UserWarning``, for a DEM that has heights below 0, so
+        that a path never plans under the sea (matplotlib's ``topobathy.npz`` is such a DEM).
 
     Returns:
       A :class:`Terrain` with float32 ``heights`` of shape ``(ny, nx)``.
@@ -193,6 +198,16 @@ def load(
         )
 
     heights = grid.heights * scale if scale != 1.0 else grid.heights
+    if sea_floor not in (None, True, False):
+        raise ValueError(f"{p}: sea_floor must be None, True or False, got {sea_floor!r}")
+    below = heights < 0
+    if below.any() and sea_floor is not False:
+        if sea_floor is None:
+            warnings.warn(
+                f"{p}: {int(below.sum())} cells below 0 (down to {float(heights.min()):g}): "
+                "taken as sea, the surface at 0 is the floor (sea_floor=False keeps the sea "
+                "bed)", UserWarning, stacklevel=2)
+        heights = np.maximum(heights, 0.0)
     sp = grid.spacing if spacing is None else spacing
     try:
         return Terrain.from_array(heights, spacing=sp, origin=grid.origin)
@@ -503,7 +518,7 @@ def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
         )
     h = _as_heights(p, a, "the raster")
 
-    # Nodata: GDAL_NODATA cells and NaNs -> the minimum valid height.
+    # Nodata: GDAL_NODATA cells and NaNs -> obstacles as high as the highest valid ground.
     invalid = ~np.isfinite(h)
     if _TAG_GDAL_NODATA in tags:
         text = str(tags[_TAG_GDAL_NODATA]).strip().strip("\x00").strip()
@@ -519,13 +534,11 @@ def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
     if n_bad:
         if n_bad == h.size:
             raise ValueError(f"{p}: every cell is nodata/NaN; no valid height")
-        fill = float(h[~invalid].min())
+        fill = float(h[~invalid].max())
         h = np.where(invalid, fill, h)
         warnings.warn(
-            f"{p}: {n_bad} nodata/NaN cells filled with the minimum valid height {fill}",
-            UserWarning,
-            stacklevel=3,
-        )
+            f"{p}: {n_bad} nodata/NaN cells treated as obstacles: filled with the highest "
+            f"valid height {fill}", UserWarning, stacklevel=3)
 
     ny, nx = h.shape
     keys = _geokeys(p, tags[_TAG_GEOKEYS]) if _TAG_GEOKEYS in tags else {}
