@@ -38,7 +38,8 @@ from jaxpath import spline
 from jaxpath.backend import jit
 from jaxpath.terrain import Terrain, height_at
 
-__all__ = ["MAX_SAMPLES", "Certificate", "certify", "slope_bound", "speed_bounds"]
+__all__ = ["MAX_SAMPLES", "Certificate", "certify", "clearance_rates", "sample_count",
+           "slope_bound", "speed_bounds"]
 
 MAX_SAMPLES = 1_000_000
 """Most samples per path the certificate takes (the bound grows beyond it, and is reported)."""
@@ -97,6 +98,9 @@ def speed_bounds(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return out
 
 
+PATHS = 64
+"""Paths certified per compiled call (a batch is padded to a multiple of it, so any batch
+size runs the same program)."""
 BLOCK = 2048
 """Curve samples per path evaluated at a time (the loop over blocks runs as many trips as the
 sample count needs, so any count runs the same compiled program)."""
@@ -158,9 +162,29 @@ def _clearance_range(terrain, points, counts, samples, *, batched):
     return lo, hi, at_lo, at_hi
 
 
+def clearance_rates(terrain: Terrain, points, counts) -> np.ndarray:
+    """``(B,)`` bound ``L_g`` on ``|dg/du|`` of each path (terrain i for path i in a batch)."""
+    heights, spacing = np.asarray(terrain.heights), np.asarray(terrain.spacing)
+    if heights.ndim == 3:
+        slope = np.array([slope_bound(h, s) for h, s in zip(heights, spacing, strict=True)])
+    else:
+        slope = slope_bound(heights, spacing)
+    speed = speed_bounds(points, np.asarray(counts))
+    return speed[:, 1] + slope * speed[:, 0]
+
+
+def sample_count(rates, *, d_min: float, d_max: float, tolerance: float | None = None) -> int:
+    """Samples per path for a bound of at most ``tolerance`` (default ``(d_max - d_min) /
+    20``) on paths of these :func:`clearance_rates`, from 1000 to :data:`MAX_SAMPLES`."""
+    tol = (d_max - d_min) / 20.0 if tolerance is None else float(tolerance)
+    if not tol > 0:
+        raise ValueError(f"tolerance={tolerance!r} must be > 0")
+    need = math.ceil(float(np.max(rates, initial=0.0)) / (2.0 * tol)) + 1
+    return min(MAX_SAMPLES, max(1000, need))
+
+
 def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
-            min_points: int, max_points: int, tolerance: float | None = None,
-            samples: int | None = None) -> Certificate:
+            tolerance: float | None = None, samples: int | None = None) -> Certificate:
     """Certify B padded paths ``points`` ``(B, max_points, 3)``, ``counts`` ``(B,)`` against
     the band ``[d_min, d_max]`` (``terrain`` may be a batch of B terrains, path i on
     terrain i).
@@ -171,23 +195,22 @@ def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
     """
     points = np.asarray(points, np.float32)
     counts = np.asarray(counts, np.int32)
-    heights = np.asarray(terrain.heights)
-    spacing = np.asarray(terrain.spacing)
-    if heights.ndim == 3:
-        slope = np.array([slope_bound(h, s) for h, s in zip(heights, spacing, strict=True)])
-    else:
-        slope = np.full(points.shape[0], slope_bound(heights, spacing))
-    speed = speed_bounds(points, counts)
-    rate = speed[:, 1] + slope * speed[:, 0]  # L_g per path: |dg/du|
-    tol = (d_max - d_min) / 20.0 if tolerance is None else float(tolerance)
-    if not tol > 0:
-        raise ValueError(f"tolerance={tolerance!r} must be > 0")
+    rate = clearance_rates(terrain, points, counts)
     if samples is None:
-        need = math.ceil(float(rate.max()) / (2.0 * tol)) + 1
-        samples = min(MAX_SAMPLES, max(1000, need))
-    lo, hi, at_lo, at_hi = (np.asarray(v, np.float64) for v in _clearance_range(
-        terrain, jnp.asarray(points), jnp.asarray(counts), jnp.int32(samples),
-        batched=heights.ndim == 3))
+        samples = sample_count(rate, d_min=d_min, d_max=d_max, tolerance=tolerance)
+    batched = np.ndim(terrain.heights) == 3
+    b = points.shape[0]
+    size = -(-b // PATHS) * PATHS
+    take = np.minimum(np.arange(size), b - 1)  # padded with copies of the last path
+    parts = []
+    for start in range(0, size, PATHS):  # fixed-size blocks of paths: one program for any B
+        rows = take[start:start + PATHS]
+        t = jax.tree.map(lambda x, rows=rows: x[rows], terrain) if batched else terrain
+        parts.append(jax.device_get(_clearance_range(
+            t, jnp.asarray(points[rows]), jnp.asarray(counts[rows]), jnp.int32(samples),
+            batched=batched)))
+    lo, hi, at_lo, at_hi = (np.concatenate(v)[:b].astype(np.float64) for v in zip(*parts,
+                                                                                strict=True))
     bound = rate / (2.0 * (samples - 1))
     certified = (lo - bound >= d_min) & (hi + bound <= d_max)
     return Certificate(samples=int(samples), clearance_min=lo, clearance_max=hi, at_min=at_lo,

@@ -32,7 +32,7 @@ from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga, io
 from jaxpath.backend import COMPILER_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS
-from jaxpath.certify import certify
+from jaxpath.certify import certify, clearance_rates, sample_count
 from jaxpath.costs import CostSettings, check_population, evaluate_population
 from jaxpath.ga import Config, GASettings, GAState, Problem, Records
 from jaxpath.mission import Mission
@@ -520,17 +520,49 @@ def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: i
     if terrain.heights.ndim == 3:
         terrain = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
     raw, sat, n_dense = dense_check(terrain, pts, cnt, cs)
-    cert = certify(terrain, pts, cnt, d_min=cs.d_min, d_max=cs.d_max,
-                   min_points=cs.min_points, max_points=cs.max_points)
     raw, sat = raw.reshape(runs, k, -1), sat.reshape(runs, k, -1)
     dense_ok = sat.all(axis=-1)
-    safe = dense_ok & cert.certified.reshape(runs, k)
-    pick = np.where(safe.any(axis=1), np.argmax(safe, axis=1),
-                    np.where(dense_ok.any(axis=1), np.argmax(dense_ok, axis=1), 0))
     r = np.arange(runs)
-    flat = r * k + pick
-    cert = jax.tree.map(lambda x: x[flat], cert)
+
+    def on(flat):
+        return terrain if terrain.heights.ndim == 2 else jax.tree.map(lambda x: x[flat], terrain)
+
+    # First certify each run's best-ranked dense-feasible candidate (nearly always the
+    # answer); only runs where it fails certify their other dense-feasible candidates. One
+    # sample count for all of them, so the certificates compare.
+    pick = np.where(dense_ok.any(axis=1), np.argmax(dense_ok, axis=1), 0)
+    asked = np.union1d(np.flatnonzero(dense_ok.ravel()), r * k + pick)
+    samples = sample_count(clearance_rates(on(asked), pts[asked], cnt[asked]),
+                           d_min=cs.d_min, d_max=cs.d_max)
+
+    def certify_at(flat):
+        return certify(on(flat), pts[flat], cnt[flat], d_min=cs.d_min, d_max=cs.d_max,
+                       samples=samples)
+
+    cert = certify_at(r * k + pick)
+    retry = np.flatnonzero(dense_ok.any(axis=1) & ~cert.certified)
+    if retry.size:
+        cand = dense_ok[retry]  # (R, k)
+        rr, cc = np.nonzero(cand)
+        more = certify_at(retry[rr] * k + cc)
+        ok = np.zeros_like(cand)
+        ok[rr, cc] = more.certified
+        pos = np.zeros(cand.shape, np.int64)
+        pos[rr, cc] = np.arange(rr.size)
+        found = ok.any(axis=1)
+        best = np.argmax(ok, axis=1)[found]  # the best-ranked certified candidate
+        runs_found = retry[found]
+        pick[runs_found] = best
+        cert = jax.tree.map(lambda a, b: _with_rows(a, runs_found, b[pos[found, best]]),
+                            cert, more)
     return order[r, pick], raw[r, pick], sat[r, pick], n_dense, cert
+
+
+def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """A copy of ``a`` with ``a[rows] = values``."""
+    a = np.array(a)
+    a[rows] = values
+    return a
 
 
 def result_of(evo: Evolution, t0: float | None = None) -> Result:

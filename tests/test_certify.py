@@ -84,7 +84,7 @@ def test_the_certificate_bounds_the_clearance_between_samples(seed):
     heights, spacing, paths = _random_case(seed)
     t = jaxpath.Terrain.from_array(heights, spacing)
     pts, counts = _padded(paths)
-    cert = certify(t, pts, counts, d_min=2.0, d_max=30.0, min_points=4, max_points=N_MAX,
+    cert = certify(t, pts, counts, d_min=2.0, d_max=30.0,
                    samples=400)
     for i in range(len(paths)):
         ref = _reference_clearance(heights, spacing, pts[i, : counts[i]].astype(np.float64))
@@ -94,7 +94,7 @@ def test_the_certificate_bounds_the_clearance_between_samples(seed):
         assert ref.min() >= cert.clearance_min[i] - cert.bound[i] - 1e-3
         assert ref.max() <= cert.clearance_max[i] + cert.bound[i] + 1e-3
     # More samples, a smaller bound (it falls as 1 / (samples - 1)).
-    fine = certify(t, pts, counts, d_min=2.0, d_max=30.0, min_points=4, max_points=N_MAX,
+    fine = certify(t, pts, counts, d_min=2.0, d_max=30.0,
                    samples=4000)
     np.testing.assert_allclose(fine.bound, cert.bound * 399 / 3999, rtol=1e-9)
 
@@ -121,8 +121,7 @@ def test_a_spike_between_the_samples_is_caught():
     assert float(np.asarray(fixed.term("collision"))[0]) == 0
     z_at_samples = 3.0 - np.asarray(t.height(sx, np.full_like(sx, 20.0)))
     assert (z_at_samples >= 1.0).all()  # every cost sample is in the band
-    cert = certify(t, path[None], np.array([4]), d_min=1.0, d_max=10.0, min_points=4,
-                   max_points=4)
+    cert = certify(t, path[None], np.array([4]), d_min=1.0, d_max=10.0)
     assert not cert.certified[0]
     assert cert.clearance_min[0] - cert.bound[0] < 1.0
     assert 0.4 <= cert.clearance_min[0] <= 0.6  # it sampled the spike's top
@@ -137,7 +136,7 @@ def test_a_step_is_caught_and_a_clear_path_is_certified():
     t = jaxpath.Terrain.from_array(h)
     paths = [_low_path(60.0, 10.0, 12.0), _low_path(60.0, 10.0, 9.0)]
     pts, counts = _padded(paths)
-    cert = certify(t, pts, counts, d_min=2.0, d_max=30.0, min_points=4, max_points=N_MAX)
+    cert = certify(t, pts, counts, d_min=2.0, d_max=30.0)
     assert cert.certified.tolist() == [True, False]
     np.testing.assert_allclose(cert.clearance_min, [4.0, 1.0], atol=1e-4)
     assert (cert.bound <= (30.0 - 2.0) / 20.0 + 1e-9).all()  # the default tolerance held
@@ -168,12 +167,12 @@ def test_any_sample_count_runs_the_same_program():
     heights, spacing, paths = _random_case(5)
     t = jaxpath.Terrain.from_array(heights, spacing)
     pts, counts = _padded(paths)
-    kw = dict(d_min=2.0, d_max=30.0, min_points=4, max_points=N_MAX)
+    kw = dict(d_min=2.0, d_max=30.0)
     first = certify(t, pts, counts, samples=1000, **kw)
     with count_compiles() as compiled:
         # 999 k + 1 samples hold the 1000 of the first call among them.
         other = [certify(t, pts, counts, samples=999 * k + 1, **kw) for k in (2, 5, 20)]
-        certify(t, pts, counts, d_min=1.0, d_max=50.0, min_points=4, max_points=N_MAX)
+        certify(t, pts, counts, d_min=1.0, d_max=50.0)
     assert compiled == []
     # Refined sampling only ever finds a lower minimum and a higher maximum.
     for c in other:
