@@ -817,13 +817,14 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
         title = f"NOT SAFE: {title}"
 
     def convergence():
+        names = {"names": result.term_names, "constraints": result.constraint_names}
         fig = plotting.plot_convergence(
-            result.history, run=best, label=f"seed {seed}",
+            result.history, run=best, label=f"seed {seed}", **names,
             title=("" if safe else "NOT SAFE (no run passed the dense check): ")
             + f"cost per generation ({cs.normalisation} normalisation)")
         if runs > 1:
             plotting.plot_convergence(result.history, ax=fig.axes[0], run=None,
-                                      label="all runs", series=("best",))
+                                      label="all runs", series=("best",), **names)
         return fig
 
     figures = {

@@ -380,6 +380,14 @@ def plot_plan_profile(
 # ------------------------------------------------------------------------------ GA histories
 
 
+PAPER_NAMES = tuple(name for name, _ in PAPER_TERMS)
+PAPER_CONSTRAINTS = PAPER_NAMES[:3]
+_LABELS = {"collision": "collision (samples)", "clearance": "clearance band",
+           "turning": "turning angle"}
+_COLOURS = ("#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#bcbd22")
+_STYLES = ("-", "--", ":", "-.")
+
+
 def plot_convergence(
     history: Records,
     *,
@@ -388,6 +396,8 @@ def plot_convergence(
     title: str | None = None,
     label: str | None = None,
     series: Sequence[str] = ("best", "mean"),
+    names: tuple[str, ...] | None = None,
+    constraints: tuple[str, ...] | None = None,
 ) -> Figure:
     """Best and mean cost per generation (paper figs. 3-4, as cost rather than fitness).
 
@@ -405,10 +415,16 @@ def plot_convergence(
       label: prefix of the legend labels (e.g. the terrain's name); with a label, each call
         on the same axes takes the next colour of the cycle.
       series: which of ``"best"`` and ``"mean"`` to draw.
+      names, constraints: the term names and the hard constraints' names
+        (``Result.term_names``, ``Result.constraint_names``; default the paper's). The first
+        generation whose best path meets every constraint (at the GA's samples; of any run
+        with ``run=None``) is marked with a dotted line, or the legend says there is none.
 
     Returns:
       The Figure.
     """
+    names = PAPER_NAMES if names is None else tuple(names)
+    constraints = PAPER_CONSTRAINTS if constraints is None else tuple(constraints)
     series = tuple(series)
     if not series or any(x not in ("best", "mean") for x in series):
         raise ValueError(f"series must be a non-empty subset of ('best', 'mean'), got {series}")
@@ -429,6 +445,15 @@ def plot_convergence(
     values = np.concatenate([p.ravel() for p in plotted])
     if np.all(values > 0):
         ax.set_yscale("log")
+    cols = [names.index(c) for c in constraints]
+    feasible = np.all(_pick_run(hist["best_terms"], run)[..., cols] == 0, axis=-1)  # (R, G)
+    which = "" if run is not None else f" (first of {B} run{'s' if B > 1 else ''})"
+    if feasible.any():
+        first = int(np.argmax(feasible.any(axis=0))) + 1
+        ax.axvline(first, color="0.3", ls=":", lw=1.2,
+                   label=f"{prefix}best path feasible from generation {first}{which}")
+    else:
+        ax.plot([], [], " ", label=f"{prefix}no feasible best path in any generation")
     ax.set_xlim(1, max(G, 2))
     ax.set_xlabel("generation")
     ax.set_ylabel("normalised cost")
@@ -437,14 +462,6 @@ def plot_convergence(
     if title:
         ax.set_title(title)
     return fig
-
-
-PAPER_NAMES = tuple(name for name, _ in PAPER_TERMS)
-PAPER_CONSTRAINTS = PAPER_NAMES[:3]
-_LABELS = {"collision": "collision (samples)", "clearance": "clearance band",
-           "turning": "turning angle"}
-_COLOURS = ("#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#bcbd22")
-_STYLES = ("-", "--", ":", "-.")
 
 
 def plot_best_length(history: Records, *, ax: Axes | None = None, run: int | None = None,

@@ -105,14 +105,23 @@ def test_plan_profile_panels(result):
 def test_convergence_median_band_and_single_run(result):
     fig = plotting.plot_convergence(result.history, title="conv")
     ax = fig.axes[0]
-    assert [ln.get_label() for ln in _lines(ax)] == ["best cost", "mean cost"]
+    labels = [ln.get_label() for ln in _lines(ax)]
+    assert labels[:2] == ["best cost", "mean cost"]
+    # The first generation whose best path meets every constraint, of any run, is marked.
+    ok = (np.asarray(result.history.best_terms)[..., :3] == 0).all(axis=-1)
+    if ok.any():
+        first = int(np.argmax(ok.any(axis=0))) + 1
+        assert labels[2] == f"best path feasible from generation {first} (first of 2 runs)"
+        assert _lines(ax)[2].get_xdata()[0] == first
+    else:
+        assert labels[2] == "no feasible best path in any generation"
     assert len(ax.collections) == 2  # 10-90 percentile bands
     assert len(ax.get_lines()[0].get_xdata()) == GA.generations
     assert ax.get_yscale() in ("log", "linear")
     fig1 = plotting.plot_convergence(result.history, run=1, label="t", series=("best",))
     ax1 = fig1.axes[0]
     np.testing.assert_allclose(ax1.get_lines()[0].get_ydata(), result.history.best_cost[1])
-    assert not ax1.collections and _legend_texts(ax1) == ["t: best cost"]
+    assert not ax1.collections and _legend_texts(ax1)[0] == "t: best cost"
     with pytest.raises(ValueError, match="series"):
         plotting.plot_convergence(result.history, series=("worst",))
     with pytest.raises(IndexError):
@@ -124,7 +133,17 @@ def test_convergence_log_scale_when_positive():
         best_cost=np.array([[0.5, 0.2, 0.1]]), mean_cost=np.array([[0.9, 0.6, 0.4]]),
         best_terms=np.zeros((1, 3, 4)), satisfied=np.zeros((1, 3, 3)),
         feasible=np.zeros((1, 3)), best_count=np.full((1, 3), 5))
-    assert plotting.plot_convergence(rec).axes[0].get_yscale() == "log"
+    ax = plotting.plot_convergence(rec).axes[0]
+    assert ax.get_yscale() == "log"
+    assert _legend_texts(ax)[-1] == "best path feasible from generation 1 (first of 1 run)"
+    never = jaxpath.ga.Records(**{**rec.__dict__, "best_terms": np.ones((1, 3, 4))})
+    assert _legend_texts(plotting.plot_convergence(never).axes[0])[-1] == (
+        "no feasible best path in any generation")
+    feasible_late = jaxpath.ga.Records(**{**rec.__dict__,
+                                          "best_terms": np.array([[[1.0, 0, 0, 9]] * 2
+                                                                  + [[0, 0, 0, 9.0]]])})
+    assert _legend_texts(plotting.plot_convergence(feasible_late).axes[0])[-1] == (
+        "best path feasible from generation 3 (first of 1 run)")
     zero = jaxpath.ga.Records(**{**rec.__dict__, "best_cost": np.array([[0.5, 0.0, 0.0]])})
     assert plotting.plot_convergence(zero).axes[0].get_yscale() == "linear"
     with pytest.raises(TypeError):
