@@ -649,7 +649,8 @@ def build_parser() -> ArgumentParser:
         formatter_class=_HelpFormatter,
         description=(
             "Plan a 3-D path with the GA on a generated or loaded terrain. Runs --seeds seeds "
-            "as one batch and keeps the best dense-feasible path (lowest cost; with "
+            "as one batch and keeps the best safe path (certified; else the best "
+            "dense-feasible one; lowest cost; with "
             "population normalisation, whose costs do not compare across runs, the "
             "shortest). Writes, into --out: result.json + result.npz (every run, "
             "jaxpath.save_result), path.csv (control points), curve.csv (dense curve: u, x, "
@@ -733,7 +734,7 @@ def failure_report(cs, result, best: int) -> str:
                                      strict=True) if not ok]
         what = (f"best run (seed {seed}) has a certified clearance but breaks "
                 f"{', '.join(broken)} on the dense check")
-        advice = ("a smaller --min-angle-deg" if broken == ["turning"]
+        advice = ("a smaller --min-angle" if broken == ["turning"]
                   else "more control points (--max-points) or --generations")
     return f"no safe path found: {what}; try {advice}"
 
