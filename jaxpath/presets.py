@@ -202,6 +202,11 @@ class PaperSetup:
         return PAPER_GA.replace(**{**size, **self.ga_changes(), **changes})
 
 
+#: What both of section 4's terrains share: the endpoints, the band, the angle and the
+#: control-point range.
+_SHARED = dict(source_xy=(2.0, 2.0), destination_xy=(125.0, 125.0), endpoint_altitude=15.0,
+               d_min=5.0, d_max=30.0, min_angle_deg=120.0, min_points=5, max_points=16)
+
 #: The two terrains of section 4. Tune here, in one place.
 PAPER_SETUPS: tuple[PaperSetup, ...] = (
     PaperSetup(
@@ -210,15 +215,8 @@ PAPER_SETUPS: tuple[PaperSetup, ...] = (
         generator="midpoint",
         generator_kwargs={"size": 128, "roughness": 2.0, "height_range": 100.0},
         seed=11,
-        source_xy=(2.0, 2.0),
-        destination_xy=(125.0, 125.0),
-        endpoint_altitude=15.0,
-        d_min=5.0,
-        d_max=30.0,
-        min_angle_deg=120.0,
         n_init=5,
-        min_points=5,
-        max_points=16,
+        **_SHARED,
     ),
     PaperSetup(
         name="terrain2",
@@ -227,15 +225,8 @@ PAPER_SETUPS: tuple[PaperSetup, ...] = (
         generator_kwargs={"size": 128, "iterations": 100, "min_radius": 10, "max_radius": 40,
                           "height_range": 100.0},
         seed=3,
-        source_xy=(2.0, 2.0),
-        destination_xy=(125.0, 125.0),
-        endpoint_altitude=15.0,
-        d_min=5.0,
-        d_max=30.0,
-        min_angle_deg=120.0,
         n_init=8,
-        min_points=5,
-        max_points=16,
+        **_SHARED,
     ),
 )
 
