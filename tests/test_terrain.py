@@ -440,71 +440,127 @@ def test_load_png_exact_levels_and_rgb_luminance(tmp_path: Path) -> None:
     np.testing.assert_allclose(_h(load(tmp_path / "c.bmp")), lum[::-1], atol=1e-3)
 
 
-def _write_geotiff(
-    path: Path, data: np.ndarray, scale, tie, raster_type=None, model_type=None, nodata=None
-) -> None:
-    import tifffile
+def _write_raster(path: Path, data: np.ndarray, transform=None, crs=None, nodata=None,
+                  driver: str = "GTiff") -> None:
+    import rasterio
 
-    tags = [(33550, "d", 3, tuple(scale), True), (33922, "d", 6, tuple(tie), True)]
-    keys = []
-    if model_type is not None:
-        keys.append((1024, 0, 1, model_type))
-    if raster_type is not None:
-        keys.append((1025, 0, 1, raster_type))
-    if keys:
-        flat = [1, 1, 0, len(keys)] + [v for k in keys for v in k]
-        tags.append((34735, "H", len(flat), tuple(flat), True))
-    if nodata is not None:
-        tags.append((42113, "s", 0, str(nodata), True))
-    tifffile.imwrite(path, data, extratags=tags)
+    with rasterio.open(path, "w", driver=driver, height=data.shape[0], width=data.shape[1],
+                       count=1, dtype=data.dtype, transform=transform, crs=crs,
+                       nodata=nodata) as ds:
+        ds.write(data, 1)
 
 
-@pytest.mark.parametrize(("raster_type", "off"), [(None, 0.5), (1, 0.5), (2, 0.0)])
-def test_load_geotiff_georeferencing(tmp_path: Path, raster_type, off: float) -> None:
-    ny, nx, sx, sy, tx, ty = 5, 7, 30.0, 20.0, 1000.0, 2000.0
+def test_load_utm_geotiff_local_frame_and_lonlat(tmp_path: Path) -> None:
+    from pyproj import Transformer
+    from rasterio.transform import from_origin
+
+    from jaxpath.terrain import read
+
+    ny, nx, sx, sy, e0, n0 = 5, 7, 30.0, 20.0, 620_000.0, 4_069_980.0
     data = np.random.default_rng(4).uniform(100, 200, (ny, nx)).astype(np.float32)
     f = tmp_path / "dem.tif"
-    _write_geotiff(f, data, (sx, sy, 0.0), (0, 0, 0, tx, ty, 0), raster_type=raster_type)
-    t = load(f)
+    _write_raster(f, data, from_origin(e0, n0, sx, sy), "EPSG:32614")  # north-west corner
+    dem = read(f)
+    t, g = dem.terrain, dem.georef
     assert np.asarray(t.spacing).tolist() == [sx, sy]
-    # Centre of the south-west cell (raster row ny - 1, column 0).
-    assert np.asarray(t.origin).tolist() == [tx + off * sx, ty - (ny - 1 + off) * sy]
+    assert np.asarray(t.origin).tolist() == [0.0, 0.0]  # a small local origin, not 4e6 m
     np.testing.assert_array_equal(_h(t), data[::-1])  # north-up raster -> y-up rows
-    # World positions agree with the raster: pixel (r, c) sits at its model coordinates.
+    assert g.name == "WGS 84 / UTM zone 14N (EPSG:32614)"
+    # Frame (0, 0) is the south-west cell's centre; pyproj gives its lon/lat independently.
+    utm = Transformer.from_crs("EPSG:32614", "EPSG:4326", always_xy=True)
     r, c = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
-    x = tx + (c + off) * sx
-    y = ty - (r + off) * sy
+    east, north = e0 + (c + 0.5) * sx, n0 - (r + 0.5) * sy
+    lon, lat = utm.transform(east, north)
+    x, y = g.from_lonlat(lon, lat)
+    np.testing.assert_allclose(x, c * sx, atol=1e-6)
+    np.testing.assert_allclose(y, (ny - 1 - r) * sy, atol=1e-6)
+    back = g.to_lonlat(x, y)
+    np.testing.assert_allclose(back, (lon, lat), atol=1e-9)
     got = height_at(t, jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32))
     np.testing.assert_allclose(np.asarray(got), data, rtol=1e-5)
 
 
-def test_load_geotiff_tiepoint_not_at_origin_and_geographic(tmp_path: Path) -> None:
+def test_load_geographic_geotiff_metric_cells(tmp_path: Path) -> None:
+    from pyproj import Geod
+    from rasterio.transform import from_origin
+
+    from jaxpath.terrain import read
+
     data = np.arange(12, dtype=np.float32).reshape(3, 4)
-    f = tmp_path / "a.tiff"
-    # Tiepoint raster (2, 1) -> model (500, 800), PixelIsArea.
-    _write_geotiff(f, data, (10.0, 10.0, 0.0), (2, 1, 0, 500.0, 800.0, 0))
-    t = load(f)
-    assert np.asarray(t.origin).tolist() == [500.0 + (0.5 - 2) * 10, 800.0 - (2 + 0.5 - 1) * 10]
-    # A geographic model (degrees) gets metric cell sizes and a local origin.
-    g = tmp_path / "geo.tif"
-    _write_geotiff(g, data, (0.001, 0.001, 0.0), (0, 0, 0, 10.0, 45.0015, 0), model_type=2)
-    t = load(g)
-    lat_c = 45.0015 - 0.0015  # centre of the three rows
-    np.testing.assert_allclose(
-        np.asarray(t.spacing), [111.2 * np.cos(np.radians(lat_c)), 111.2], rtol=1e-6
-    )
-    assert np.asarray(t.origin).tolist() == [0.0, 0.0]
-    t = load(g, geographic=False)
-    np.testing.assert_allclose(np.asarray(t.spacing), [0.001, 0.001], rtol=1e-6)
+    f = tmp_path / "geo.tif"
+    _write_raster(f, data, from_origin(10.0, 45.0015, 0.001, 0.001), "EPSG:4326")
+    dem = read(f)
+    lat_c = 45.0015 - 0.0015  # centre of the three rows' centres
+    geod = Geod(ellps="WGS84")  # cell sizes at the centre: geodesic lengths of one cell
+    dx = geod.inv(10.0, lat_c, 10.001, lat_c)[2]
+    dy = geod.inv(10.0, lat_c - 0.0005, 10.0, lat_c + 0.0005)[2]
+    np.testing.assert_allclose(np.asarray(dem.terrain.spacing), [dx, dy], rtol=1e-6)
+    assert np.asarray(dem.terrain.origin).tolist() == [0.0, 0.0]
+    np.testing.assert_allclose(dem.georef.to_lonlat(0.0, 0.0), (10.0005, 44.999), atol=1e-12)
+    np.testing.assert_allclose(dem.georef.to_lonlat(3 * dx, 2 * dy), (10.0035, 45.001),
+                               atol=1e-9)
+    plain = read(f, geographic=False)
+    assert plain.georef is None
+    np.testing.assert_allclose(np.asarray(plain.terrain.spacing), [0.001, 0.001], rtol=1e-6)
 
 
-def test_load_geotiff_nodata_are_obstacles(tmp_path: Path) -> None:
+def test_load_feet_crs_is_planned_in_metres(tmp_path: Path) -> None:
+    from rasterio.transform import from_origin
+
+    from jaxpath.terrain import read
+
+    data = np.ones((4, 4), np.float32)
+    f = tmp_path / "ft.tif"
+    # NAD83 / Tennessee (ftUS): 100 US survey feet cells.
+    _write_raster(f, data, from_origin(2_000_000.0, 600_000.0, 100.0, 100.0), "EPSG:2274")
+    dem = read(f)
+    np.testing.assert_allclose(np.asarray(dem.terrain.spacing), 100 * 1200 / 3937, rtol=1e-6)
+    np.testing.assert_allclose(dem.georef.to_crs(100 * 1200 / 3937, 0.0),
+                               (2_000_150.0, 600_000.0 - 350.0), rtol=1e-12)
+
+
+def test_load_srtm_hgt_tile(tmp_path: Path) -> None:
+    from jaxpath.terrain import read
+
+    # An SRTM3 tile: 1201 x 1201 big-endian int16, north row first; the outer cells' centres
+    # lie on the tile's integer-degree edges (the SRTM convention); -32768 is a void.
+    rng = np.random.default_rng(0)
+    data = rng.integers(200, 900, (1201, 1201)).astype(">i2")
+    data[600, 600] = -32768
+    f = tmp_path / "N36W084.hgt"
+    data.tofile(f)
+    with pytest.warns(UserWarning, match="1 nodata/NaN cells treated as obstacles"):
+        dem = read(f)
+    t, g = dem.terrain, dem.georef
+    assert t.shape == (1201, 1201)
+    np.testing.assert_allclose(g.to_lonlat(0.0, 0.0), (-84.0, 36.0), atol=1e-9)
+    x1, y1 = (float(v) * 1200 for v in np.asarray(t.spacing, np.float64))
+    np.testing.assert_allclose(g.to_lonlat(x1, y1), (-83.0, 37.0), atol=1e-5)  # float32 cells
+    h = _h(t)
+    expect = data.astype(np.float64)[::-1]
+    void = expect == -32768
+    assert h[void].tolist() == [expect[~void].max()]
+    np.testing.assert_array_equal(h[~void], expect[~void])
+
+
+def test_load_raster_nodata_are_obstacles(tmp_path: Path) -> None:
+    from rasterio.transform import from_origin
+
     data = np.array([[5.0, -9999.0, 7.0], [3.0, 4.0, np.nan]], dtype=np.float32)
     f = tmp_path / "nd.tif"
-    _write_geotiff(f, data, (1.0, 1.0, 0.0), (0, 0, 0, 0.0, 0.0, 0), nodata=-9999)
+    _write_raster(f, data, from_origin(0.0, 2.0, 1.0, 1.0), nodata=-9999)
     with pytest.warns(UserWarning, match="2 nodata/NaN cells treated as obstacles.* 7.0"):
         t = load(f)
     np.testing.assert_array_equal(_h(t), [[3.0, 4.0, 7.0], [5.0, 7.0, 7.0]])
+
+
+def test_georeferenced_spacing_cannot_be_overridden(tmp_path: Path) -> None:
+    from rasterio.transform import from_origin
+
+    f = tmp_path / "utm.tif"
+    _write_raster(f, np.ones((3, 3), np.float32), from_origin(5e5, 4e6, 30, 30), "EPSG:32614")
+    with pytest.raises(ValueError, match=r"spacing=10.0 cannot override.*UTM zone 14N"):
+        load(f, spacing=10.0)
 
 
 def test_heights_below_zero_are_sea_floored_at_zero_by_default(tmp_path: Path) -> None:
@@ -519,10 +575,11 @@ def test_heights_below_zero_are_sea_floored_at_zero_by_default(tmp_path: Path) -
 
     with _w.catch_warnings():
         _w.simplefilter("error")  # explicit: no warning
-        np.testing.assert_array_equal(_h(load(tmp_path / "bathy.npy", sea_floor=True)),
+        np.testing.assert_array_equal(_h(load(tmp_path / "bathy.npy", sea_floor=True,
+                                              spacing=1.0)),
                                       np.maximum(h, 0.0))
         np.save(tmp_path / "land.npy", np.abs(h))  # no height below 0: untouched, no warning
-        np.testing.assert_array_equal(_h(load(tmp_path / "land.npy")), np.abs(h))
+        np.testing.assert_array_equal(_h(load(tmp_path / "land.npy", spacing=1.0)), np.abs(h))
     with pytest.raises(ValueError, match="sea_floor must be None, True or False"):
         load(tmp_path / "bathy.npy", sea_floor="yes")
 
@@ -535,26 +592,42 @@ def test_topobathy_plans_above_the_sea_surface():
     assert float(np.asarray(t.heights).min()) == 0.0
 
 
-def test_load_tiff_without_geotags(tmp_path: Path) -> None:
-    import tifffile
-
+def test_load_tiff_without_geotags_warns_of_its_spacing(tmp_path: Path) -> None:
     data = np.arange(6, dtype=np.uint16).reshape(2, 3)
-    tifffile.imwrite(tmp_path / "plain.tif", data)
-    t = load(tmp_path / "plain.tif")
+    _write_raster(tmp_path / "plain.tif", data)
+    with pytest.warns(UserWarning, match="no georeference and no spacing given: cell spacing 1"):
+        t = load(tmp_path / "plain.tif")
     np.testing.assert_array_equal(_h(t), data[::-1])
     assert np.asarray(t.spacing).tolist() == [1.0, 1.0]
     assert np.asarray(t.origin).tolist() == [0.0, 0.0]
+    import warnings as _w
+
+    with _w.catch_warnings():
+        _w.simplefilter("error")  # spacing given: no warning
+        t = load(tmp_path / "plain.tif", spacing=25.0)
+    assert np.asarray(t.spacing).tolist() == [25.0, 25.0]
 
 
 def test_load_matplotlib_jacksboro_dem() -> None:
     from matplotlib.cbook import get_sample_data
 
     f = get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)
-    t = load(f)
+    from pyproj import Geod
+
+    from jaxpath.terrain import read
+
+    dem = read(f)
+    t = dem.terrain
     h = _h(t)
     assert t.shape == (344, 403) and np.all(np.isfinite(h))
-    # dx = dy = 1/1200 deg (3 arc-seconds); metres at the centre latitude 36.59 deg.
-    np.testing.assert_allclose(np.asarray(t.spacing), [74.404, 92.667], rtol=1e-4)
+    # dx = dy = 1/1200 deg (3 arc-seconds); metres at the centre latitude (geodesics).
+    lat_c = 36.446666 + 343 / 2400
+    geod = Geod(ellps="WGS84")
+    dx = geod.inv(-84.0, lat_c, -84.0 + 1 / 1200, lat_c)[2]
+    dy = geod.inv(-84.0, lat_c - 1 / 2400, -84.0, lat_c + 1 / 2400)[2]
+    np.testing.assert_allclose(np.asarray(t.spacing), [dx, dy], rtol=1e-5)
+    # The gallery example's bounds: the south-west cell centre.
+    np.testing.assert_allclose(dem.georef.to_lonlat(0, 0), (-84.413333, 36.446667), atol=1e-6)
     with np.load(f) as dem:
         np.testing.assert_array_equal(h, dem["elevation"][::-1])  # northern row first -> flip
 
@@ -566,8 +639,17 @@ def test_load_matplotlib_topobathy() -> None:
     t = load(f, sea_floor=False)  # the sea bed as stored
     h = _h(t)
     assert t.shape == (91, 120) and np.all(np.isfinite(h))
-    # 1/30 deg of longitude and ~0.0219 deg of latitude at 49 N: ~2.43 km square cells.
-    np.testing.assert_allclose(np.asarray(t.spacing), [2431.8, 2431.3], rtol=1e-4)
+    # 1/30 deg of longitude and ~0.0219 deg of latitude at 49 N: ~2.43 km square cells,
+    # the geodesic lengths at the centre latitude.
+    from pyproj import Geod
+
+    with np.load(f) as dem:
+        lat = np.asarray(dem["latitude"], np.float64)
+    lat_c, dlat = 0.5 * (lat[0] + lat[-1]), (lat[-1] - lat[0]) / (lat.size - 1)
+    geod = Geod(ellps="WGS84")
+    dx = geod.inv(0.0, lat_c, 1 / 30, lat_c)[2]
+    dy = geod.inv(0.0, lat_c - dlat / 2, 0.0, lat_c + dlat / 2)[2]
+    np.testing.assert_allclose(np.asarray(t.spacing), [dx, dy], rtol=1e-5)
     with np.load(f) as dem:
         np.testing.assert_array_equal(h, dem["topo"])  # latitudes increase: no flip
 

@@ -1,16 +1,18 @@
-"""Loaders for real heightmaps: ``.npy``, ``.npz``, grey-scale images and GeoTIFF.
+"""Loaders for real heightmaps: ``.npy``, ``.npz``, grey-scale images and GDAL rasters
+(GeoTIFF, SRTM ``.hgt``, ESRI ASCII grids) through rasterio.
 
 Every loader returns a :class:`~jaxpath.terrain.grid.Terrain` in the project's frame: x east,
 y north, ``heights[iy, ix]`` with y increasing with ``iy`` and ``origin`` the world ``(x, y)``
 of the centre of cell ``(0, 0)`` (the south-west cell). Rasters stored "north-up", top
 (northern) row first -- images, GeoTIFFs, some ``.npz`` -- are flipped row-wise on loading.
 
-Geographic data (cell sizes in degrees, heights in metres) is converted to a local metric
-frame so that lengths and heights share one unit: ``dy = 111200 m * dlat`` and
-``dx = 111200 m * cos(latitude of the grid centre) * dlon`` (the equirectangular
-approximation matplotlib's ``topographic_hillshading`` gallery example uses, there with the
-latitude of one edge), with the origin at ``(0, 0)``. Over a DEM a few tens of km across the
-scale error of that approximation is well under 1 %.
+A file with a coordinate system (a GeoTIFF's or ``.hgt``'s CRS; an ``.npz``'s longitudes and
+latitudes, taken as WGS 84) is planned in a local metric frame whose ``(0, 0)`` is the
+south-west cell's centre, and :func:`read` returns its :class:`~jaxpath.terrain.geo.Georef`
+beside the terrain (the way to longitude, latitude and the CRS; the frame and its accuracy
+are described there). Heights are taken as metres above mean sea level. A file without
+one (``.npy``, images, a bare TIFF) keeps its own grid units; unless ``spacing`` is given it
+gets spacing 1 with a warning that names it.
 
 Errors: a missing file raises ``FileNotFoundError``; an unknown extension, an unreadable or
 malformed file, data that is not 2-D, non-finite heights or an ``.npz`` without a suitable
@@ -25,19 +27,17 @@ import math
 import os
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
+from jaxpath.terrain.geo import Georef
 from jaxpath.terrain.grid import Terrain
 
-__all__ = ["HEIGHT_KEYS", "METRES_PER_DEGREE", "load"]
+__all__ = ["HEIGHT_KEYS", "Dem", "load", "read"]
 
 #: Array names tried, in order, for the heights in an ``.npz`` when ``key`` is not given.
 HEIGHT_KEYS: tuple[str, ...] = ("elevation", "topo", "heights", "z", "dem")
-
-#: Metres per degree of latitude (and of longitude at the equator), as in matplotlib's
-#: hillshading example; the mean-radius value 111 195 m differs by 0.004 %.
-METRES_PER_DEGREE: float = 111_200.0
 
 # Coordinate-vector names in an .npz: (x name, y name, geographic?).
 _VECTOR_KEYS: tuple[tuple[str, str, bool], ...] = (
@@ -53,16 +53,8 @@ _MAX_AUTO_GEOGRAPHIC_CELL = 1.0 / 60.0 + 1e-12
 _UNIFORM_TOL_CELLS = 0.5
 
 _IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
-_TIFF_EXTS = (".tif", ".tiff")
-
-# GeoTIFF tags and keys.
-_TAG_PIXEL_SCALE = 33550
-_TAG_TIEPOINT = 33922
-_TAG_TRANSFORM = 34264
-_TAG_GEOKEYS = 34735
-_TAG_GDAL_NODATA = 42113
-_KEY_MODEL_TYPE = 1024  # GTModelTypeGeoKey: 1 projected, 2 geographic, 3 geocentric
-_KEY_RASTER_TYPE = 1025  # GTRasterTypeGeoKey: 1 PixelIsArea (default), 2 PixelIsPoint
+#: Extensions read by rasterio (GDAL): GeoTIFF, SRTM height files, ESRI ASCII grids.
+_RASTER_EXTS = (".tif", ".tiff", ".hgt", ".asc")
 
 
 @dataclasses.dataclass
@@ -70,11 +62,25 @@ class _Grid:
     """A loaded raster in the project's orientation, before scaling and validation."""
 
     heights: np.ndarray  # (ny, nx), y increasing with the row index
-    spacing: tuple[float, float] = (1.0, 1.0)
+    spacing: tuple[float, float] | None = None  # None: the file has none
     origin: tuple[float, float] = (0.0, 0.0)
+    georef: Georef | None = None
 
 
-def load(
+class Dem(NamedTuple):
+    """A loaded elevation model: the terrain in the planning frame and, for georeferenced
+    files, the way from that frame to the Earth (:class:`~jaxpath.terrain.geo.Georef`)."""
+
+    terrain: Terrain
+    georef: Georef | None
+
+
+def load(path: str | os.PathLike[str], **kwargs) -> Terrain:
+    """The terrain of :func:`read` (same arguments), without its georeference."""
+    return read(path, **kwargs).terrain
+
+
+def read(
     path: str | os.PathLike[str],
     *,
     spacing: float | tuple[float, float] | None = None,
@@ -82,8 +88,9 @@ def load(
     height_scale: float = 1.0,
     geographic: bool | None = None,
     sea_floor: bool | None = None,
-) -> Terrain:
-    """Load a heightmap file into a :class:`Terrain` (chosen by the file's extension).
+) -> Dem:
+    """Read a heightmap file (format chosen by the file's extension) into a :class:`Dem`:
+    the :class:`Terrain` and, for a file with a coordinate system, its georeference.
 
     Formats and what each stores:
 
@@ -122,29 +129,27 @@ def load(
       the pixel values (0..255 for 8-bit, 0..65535 for 16-bit grey) times ``height_scale``.
       Image row 0 is the top (north), so rows are flipped. Spacing 1, origin ``(0, 0)``. JPEG
       is lossy: expect compression noise in the heights.
-    * ``.tif``, ``.tiff``: the first page of a (Geo)TIFF, one band, read with tifffile. With
-      ``ModelPixelScaleTag`` (33550) + ``ModelTiepointTag`` (33922), or a non-rotated
-      ``ModelTransformationTag`` (34264), the spacing is the pixel scale and the origin the
-      model coordinates of the centre of the south-west cell after the north-up -> y-up row
-      flip. ``GTRasterTypeGeoKey`` (in ``GeoKeyDirectoryTag`` 34735) selects PixelIsArea (the
-      default: raster coordinate (0, 0) is the outer corner of pixel (0, 0), whose centre is
-      half a cell in) or PixelIsPoint (raster (0, 0) is that pixel's centre). A geographic
-      model (``GTModelTypeGeoKey`` = 2) is converted to metres as above unless
-      ``geographic=False``. Without geotags: spacing 1, origin ``(0, 0)``, rows flipped
-      (row 0 is the top of the image). Nodata: cells equal to ``GDAL_NODATA`` (42113), and
-      NaN cells, are obstacles: filled with the highest valid height, with a ``UserWarning``
-      giving the count (a void is not taken as open ground); a raster with no valid cell
-      raises ``ValueError``.
+    * ``.tif``, ``.tiff`` (GeoTIFF), ``.hgt`` (SRTM; the name gives the tile, as
+      ``N36W084.hgt``), ``.asc`` (ESRI ASCII grid): band 1, read with rasterio. Its affine
+      transform gives the cell size and position (no rotation); its CRS the georeference: a
+      projected CRS keeps its metres, a geographic one its grid with metric cell sizes at
+      the centre latitude (:mod:`jaxpath.terrain.geo`); ``geographic=False`` takes degrees
+      as plain units, without georeference. A transform without a CRS keeps the file's own
+      coordinates and units. Nodata cells (the file's nodata value) and NaN cells are
+      obstacles: filled with the highest valid height, with a ``UserWarning`` giving the
+      count (a void is not taken as open ground); a raster with no valid cell raises
+      ``ValueError``.
 
     Args:
       path: the file. Its extension (case-insensitive) picks the format.
-      spacing: overrides the file's grid spacing ``(dx, dy)`` (one number for both), > 0, in
-        world length units. The origin still comes from the file (computed with the file's
-        own cell size). Default: from the file, else 1.
+      spacing: the grid spacing ``(dx, dy)`` (one number for both), > 0, in world length
+        units, for a file without one, or to override a file's that has no coordinate
+        system (the origin still comes from the file). Default: from the file, else 1 with
+        a warning. A georeferenced file's spacing cannot be overridden.
       key: the ``.npz`` array to use (only for ``.npz``). Default: see above.
       height_scale: heights are multiplied by this (finite, non-zero; negative turns
         positive-down depths into heights). Default 1.
-      geographic: whether an ``.npz``/GeoTIFF's coordinates are longitude/latitude degrees to
+      geographic: whether an ``.npz``'s or raster's coordinates are longitude/latitude degrees to
         convert to metres. Default ``None``: detect (see above).
       sea_floor: heights below 0 are taken as below the sea surface: ``True`` raises them to
         0 (the sea surface is the floor a path flies above), ``False`` keeps the sea bed.
@@ -152,21 +157,19 @@ def load(
         that a path never plans under the sea (matplotlib's ``topobathy.npz`` is such a DEM).
 
     Returns:
-      A :class:`Terrain` with float32 ``heights`` of shape ``(ny, nx)``.
+      A :class:`Dem`: ``terrain`` with float32 ``heights`` of shape ``(ny, nx)``, and
+      ``georef`` (``None`` for a file without a coordinate system).
 
     Raises:
       FileNotFoundError: ``path`` does not exist.
       ValueError: unknown extension, unreadable file, no suitable 2-D array, non-finite
         heights, bad ``spacing``/``height_scale``/``key``.
 
-    Note: the origin is stored as float32 (the :class:`Terrain` contract), which resolves
-    large projected coordinates (e.g. UTM northings ~5e6 m) only to about 0.5 m.
-
     Example:
       >>> from matplotlib.cbook import get_sample_data
-      >>> t = load(get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
-      >>> t.shape
-      (344, 403)
+      >>> dem = read(get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
+      >>> dem.terrain.shape, dem.georef.name
+      ((344, 403), 'WGS 84 (EPSG:4326)')
     """
     p = Path(os.fspath(path))
     if not p.exists():
@@ -177,7 +180,7 @@ def load(
     ext = p.suffix.lower()
     if key is not None and ext != ".npz":
         raise ValueError(f"{p}: key={key!r} only applies to .npz files, not {ext or 'no'} files")
-    if geographic and ext not in (".npz", *_TIFF_EXTS):
+    if geographic and ext not in (".npz", *_RASTER_EXTS):
         raise ValueError(
             f"{p}: geographic=True only applies to .npz and GeoTIFF files, not {ext or 'no'} "
             "files (they carry no coordinates)"
@@ -189,12 +192,12 @@ def load(
         grid = _read_npz(p, key, geographic)
     elif ext in _IMAGE_EXTS:
         grid = _read_image(p)
-    elif ext in _TIFF_EXTS:
-        grid = _read_tiff(p, geographic)
+    elif ext in _RASTER_EXTS:
+        grid = _read_raster(p, geographic)
     else:
         raise ValueError(
             f"{p}: unknown terrain file extension {p.suffix!r}; expected one of .npy, .npz, "
-            f"{', '.join(_IMAGE_EXTS)}, {', '.join(_TIFF_EXTS)}"
+            f"{', '.join(_IMAGE_EXTS)}, {', '.join(_RASTER_EXTS)}"
         )
 
     heights = grid.heights * scale if scale != 1.0 else grid.heights
@@ -208,9 +211,17 @@ def load(
                 "taken as sea, the surface at 0 is the floor (sea_floor=False keeps the sea "
                 "bed)", UserWarning, stacklevel=2)
         heights = np.maximum(heights, 0.0)
+    if spacing is not None and grid.georef is not None:
+        raise ValueError(f"{p}: spacing={spacing!r} cannot override the spacing of a file "
+                         f"with a coordinate system ({grid.georef.name})")
     sp = grid.spacing if spacing is None else spacing
+    if sp is None:
+        warnings.warn(f"{p}: no georeference and no spacing given: cell spacing 1 assumed "
+                      "(pass spacing=, on the command line --spacing)", UserWarning,
+                      stacklevel=3)
+        sp = 1.0
     try:
-        return Terrain.from_array(heights, spacing=sp, origin=grid.origin)
+        return Dem(Terrain.from_array(heights, spacing=sp, origin=grid.origin), grid.georef)
     except ValueError as e:
         raise ValueError(f"{p}: {e}") from None
 
@@ -249,12 +260,16 @@ def _is_2d_real(a: np.ndarray) -> bool:
     )
 
 
-def _geo_to_metres(dlon: float, dlat: float, lat_centre: float) -> tuple[float, float]:
-    """Degrees -> metres at ``lat_centre`` (equirectangular)."""
-    return (
-        METRES_PER_DEGREE * math.cos(math.radians(lat_centre)) * dlon,
-        METRES_PER_DEGREE * dlat,
-    )
+def _geographic_grid(p: Path, h: np.ndarray, step: tuple[float, float],
+                     corner: tuple[float, float], crs="EPSG:4326") -> _Grid:
+    """A grid in degrees: ``step`` ``(dlon, dlat)``, ``corner`` the south-west cell centre's
+    ``(lon, lat)``; metric spacing and the georeference from :class:`Georef`."""
+    lat_c = corner[1] + 0.5 * (h.shape[0] - 1) * step[1]
+    if not (-90.0 < corner[1] and lat_c < 90.0 and corner[1] + (h.shape[0] - 1) * step[1] <= 90):
+        raise ValueError(f"{p}: geographic grid with latitudes from {corner[1]} outside [-90, 90]")
+    g = Georef.geographic(crs, lon0=corner[0], lat0=corner[1], lat_centre=lat_c)
+    mx, my = g.metres_per_unit
+    return _Grid(h, (step[0] * mx, step[1] * my), (0.0, 0.0), g)
 
 
 # --------------------------------------------------------------------------------------- .npy
@@ -359,10 +374,6 @@ def _grid_from_vectors(
             h = np.flip(h, axis=1 - axis)
         coords.append(v)
     x, y = coords
-    if geo:
-        lat_c = 0.5 * (y[0] + y[-1])
-        x = METRES_PER_DEGREE * math.cos(math.radians(lat_c)) * (x - x[0])
-        y = METRES_PER_DEGREE * (y - y[0])
     # Take each axis as the even grid over its span; resample if it is far from even.
     for axis, v, name in ((1, x, names[0]), (0, y, names[1])):
         even = np.linspace(v[0], v[-1], v.size)
@@ -376,10 +387,11 @@ def _grid_from_vectors(
                 UserWarning,
                 stacklevel=4,
             )
-    dx = (x[-1] - x[0]) / (x.size - 1)
-    dy = (y[-1] - y[0]) / (y.size - 1)
-    origin = (0.0, 0.0) if geo else (float(x[0]), float(y[0]))
-    return _Grid(h, (float(dx), float(dy)), origin)
+    dx = float((x[-1] - x[0]) / (x.size - 1))
+    dy = float((y[-1] - y[0]) / (y.size - 1))
+    if geo:
+        return _geographic_grid(p, h, (dx, dy), (float(x[0]), float(y[0])))
+    return _Grid(h, (dx, dy), (float(x[0]), float(y[0])))
 
 
 def _resample_axis(h: np.ndarray, src: np.ndarray, dst: np.ndarray, axis: int) -> np.ndarray:
@@ -440,8 +452,9 @@ def _grid_from_bounds(
         lats = [s[k] for k in ("ymin", "ymax") if k in s]
         if not lats or not bounds:
             raise ValueError(f"{p}: geographic=True needs ymin/ymax latitudes in the archive")
-        lat_c = sum(lats) / len(lats) if len(lats) == 2 else lats[0] + 0.5 * (ny - 1) * step_y
-        return _Grid(h, _geo_to_metres(step_x, step_y, lat_c), (0.0, 0.0))
+        if x0 is None or y0 is None:
+            raise ValueError(f"{p}: geographic=True needs xmin and ymin in the archive")
+        return _geographic_grid(p, h, (step_x, step_y), (x0, y0))
     origin = (x0 if x0 is not None else 0.0, y0 if y0 is not None else 0.0)
     return _Grid(h, (step_x, step_y), origin)
 
@@ -481,55 +494,29 @@ def _read_image(p: Path) -> _Grid:
     return _Grid(np.flip(a, axis=0))
 
 
-# ------------------------------------------------------------------------------------ GeoTIFF
+# ------------------------------------------------------------------------ rasters (rasterio)
 
 
-def _geokeys(p: Path, raw: object) -> dict[int, int]:
-    """Short-valued keys of a GeoKeyDirectoryTag (others are ignored)."""
-    v = [int(x) for x in np.asarray(raw).ravel()]
-    if len(v) < 4:
-        raise ValueError(f"{p}: malformed GeoKeyDirectoryTag (only {len(v)} values)")
-    n = v[3]
-    if len(v) < 4 + 4 * n:
-        raise ValueError(f"{p}: malformed GeoKeyDirectoryTag ({n} keys, {len(v)} values)")
-    keys = {}
-    for i in range(n):
-        key_id, location, _count, value = v[4 + 4 * i : 8 + 4 * i]
-        if location == 0:
-            keys[key_id] = value
-    return keys
-
-
-def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
-    import tifffile
+def _read_raster(p: Path, geographic: bool | None) -> _Grid:
+    """A GDAL raster (GeoTIFF, SRTM ``.hgt``, ...) through rasterio: band 1, its nodata mask,
+    its affine transform and CRS."""
+    import rasterio
+    from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
     try:
-        with tifffile.TiffFile(p) as tif:
-            page = tif.pages[0]
-            a = page.asarray()
-            tags = {t.code: t.value for t in page.tags}
-    except Exception as e:  # tifffile raises TiffFileError, ValueError, struct.error, ...
-        raise ValueError(f"{p}: not a readable TIFF file ({type(e).__name__}: {e})") from e
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(p) as ds:
+                if ds.count < 1:
+                    raise ValueError(f"{p}: the raster has no band")
+                a = ds.read(1, masked=True)
+                tf, crs = ds.transform, ds.crs
+    except RasterioIOError as e:
+        raise ValueError(f"{p}: not a readable raster ({e})") from e
+    h = _as_heights(p, np.ma.getdata(a), "the raster")
 
-    a = np.squeeze(np.asarray(a))
-    if a.ndim != 2:
-        raise ValueError(
-            f"{p}: a terrain GeoTIFF must hold one 2-D band, got an array of shape {a.shape}"
-        )
-    h = _as_heights(p, a, "the raster")
-
-    # Nodata: GDAL_NODATA cells and NaNs -> obstacles as high as the highest valid ground.
-    invalid = ~np.isfinite(h)
-    if _TAG_GDAL_NODATA in tags:
-        text = str(tags[_TAG_GDAL_NODATA]).strip().strip("\x00").strip()
-        try:
-            nodata = float(text)
-        except ValueError:
-            raise ValueError(f"{p}: unreadable GDAL_NODATA value {text!r}") from None
-        if math.isnan(nodata):
-            pass  # NaNs are already invalid
-        else:
-            invalid |= h == nodata
+    # Nodata cells and NaNs -> obstacles as high as the highest valid ground.
+    invalid = np.ma.getmaskarray(a) | ~np.isfinite(h)
     n_bad = int(invalid.sum())
     if n_bad:
         if n_bad == h.size:
@@ -540,58 +527,30 @@ def _read_tiff(p: Path, geographic: bool | None) -> _Grid:
             f"{p}: {n_bad} nodata/NaN cells treated as obstacles: filled with the highest "
             f"valid height {fill}", UserWarning, stacklevel=3)
 
-    ny, nx = h.shape
-    keys = _geokeys(p, tags[_TAG_GEOKEYS]) if _TAG_GEOKEYS in tags else {}
-    scale = tags.get(_TAG_PIXEL_SCALE)
-    tie = tags.get(_TAG_TIEPOINT)
-    transform = tags.get(_TAG_TRANSFORM)
-    if scale is not None and tie is not None:
-        sc = [float(v) for v in np.asarray(scale, dtype=np.float64).ravel()]
-        tp = [float(v) for v in np.asarray(tie, dtype=np.float64).ravel()]
-        if len(sc) < 2 or len(tp) < 6:
-            raise ValueError(f"{p}: malformed ModelPixelScaleTag/ModelTiepointTag")
-        sx, sy = sc[0], sc[1]
-        ti, tj, tx, ty = tp[0], tp[1], tp[3], tp[4]
-    elif transform is not None:
-        m = [float(v) for v in np.asarray(transform, dtype=np.float64).ravel()]
-        if len(m) != 16:
-            raise ValueError(f"{p}: malformed ModelTransformationTag ({len(m)} values)")
-        if m[1] != 0.0 or m[4] != 0.0:
-            raise ValueError(
-                f"{p}: rotated or sheared rasters (ModelTransformationTag) unsupported"
-            )
-        sx, sy = m[0], -m[5]
-        ti, tj, tx, ty = 0.0, 0.0, m[3], m[7]
-    else:
+    if tf.b != 0.0 or tf.d != 0.0:
+        raise ValueError(f"{p}: rotated or sheared rasters are not supported (transform {tf})")
+    if tf.is_identity:  # no geotransform at all: a plain image, row 0 on top
         if geographic:
-            raise ValueError(f"{p}: geographic=True but the TIFF has no georeferencing tags")
-        return _Grid(np.flip(h, axis=0))  # plain image: row 0 on top
-    if not (math.isfinite(sx) and math.isfinite(sy)) or sx == 0.0 or sy == 0.0:
-        raise ValueError(f"{p}: invalid pixel scale ({sx}, {sy})")
-
-    # Raster coordinate of a pixel centre: index + off (PixelIsArea) or index (PixelIsPoint).
-    off = 0.0 if keys.get(_KEY_RASTER_TYPE, 1) == 2 else 0.5
-    # Model x of column c's centre: tx + (c + off - ti) * sx; model y of row r: ty - (r + off
-    # - tj) * sy. North-up (sy > 0): flip rows so y increases with the row index.
-    if sx > 0:
-        x0 = tx + (off - ti) * sx
-    else:
+            raise ValueError(f"{p}: geographic=True but the raster has no georeference")
+        return _Grid(np.flip(h, axis=0))
+    ny, nx = h.shape
+    # Cell centres in the raster's CRS; flip so x and y increase with the index.
+    xs = tf.c + tf.a * (np.arange(nx) + 0.5)
+    ys = tf.f + tf.e * (np.arange(ny) + 0.5)
+    if tf.a < 0:
         h = np.flip(h, axis=1)
-        x0 = tx + (nx - 1 + off - ti) * sx
-    if sy > 0:
+    if tf.e < 0:  # north-up
         h = np.flip(h, axis=0)
-        y0 = ty - (ny - 1 + off - tj) * sy
-    else:
-        y0 = ty - (off - tj) * sy
-    dx, dy = abs(sx), abs(sy)
-
-    if geographic is None:
-        geographic = keys.get(_KEY_MODEL_TYPE) == 2
-    if geographic:
-        lat_c = y0 + 0.5 * (ny - 1) * dy
-        if not -90.0 <= lat_c <= 90.0:
-            raise ValueError(
-                f"{p}: geographic raster with centre latitude {lat_c} outside [-90, 90]"
-            )
-        return _Grid(h, _geo_to_metres(dx, dy, lat_c), (0.0, 0.0))
-    return _Grid(h, (dx, dy), (x0, y0))
+    corner = (float(xs.min()), float(ys.min()))
+    step = (abs(tf.a), abs(tf.e))
+    if crs is None:
+        if geographic:
+            raise ValueError(f"{p}: geographic=True but the raster names no coordinate system")
+        return _Grid(h, step, corner)
+    if crs.is_geographic and geographic is not False:
+        return _geographic_grid(p, h, step, corner, crs.to_wkt())
+    if crs.is_projected:
+        g = Georef.projected(crs.to_wkt(), corner)
+        mx, my = g.metres_per_unit
+        return _Grid(h, (step[0] * mx, step[1] * my), (0.0, 0.0), g)
+    return _Grid(h, step, corner)  # geographic=False: degrees as plain units
