@@ -20,6 +20,9 @@ __all__ = [
     "basis_matrix",
     "basis_table",
     "curve",
+    "derivative_matrix",
+    "derivative_table_t",
+    "derivatives_xyz",
     "greville",
     "knots",
     "segment_table",
@@ -156,3 +159,99 @@ def curve(
     """Curve samples of a padded population, ``(N, samples, 3)`` float32 (traceable; no
     validation); see :func:`curve_xyz`."""
     return jnp.moveaxis(curve_xyz(points, counts, min_points, max_points, samples), 0, -1)
+
+
+def _basis_of_degree(t: np.ndarray, u: np.ndarray, degree: int) -> np.ndarray:
+    """B-spline basis of ``degree`` on the cubic knots ``t`` at ``u``: ``(len(u), len(t) -
+    degree - 1)`` float64 (Cox-de Boor, with the spans of :func:`basis_matrix`)."""
+    n = len(t) - DEGREE - 1
+    # The cubic's spans, so u = 1 lies on the last non-empty span (left limits there).
+    span = np.clip(np.searchsorted(t, u, side="right") - 1, DEGREE, n - 1)
+    b = np.zeros((len(u), n + DEGREE))
+    b[np.arange(len(u)), span] = 1.0
+    for k in range(1, degree + 1):
+        nxt = np.zeros((len(u), n + DEGREE - k))
+        for i in range(n + DEGREE - k):
+            left, right = t[i + k] - t[i], t[i + k + 1] - t[i + 1]
+            if left > 0:
+                nxt[:, i] += (u - t[i]) / left * b[:, i]
+            if right > 0:
+                nxt[:, i] += (t[i + k + 1] - u) / right * b[:, i + 1]
+        b = nxt
+    return b
+
+
+def derivative_matrix(n: int, samples: int, order: int) -> np.ndarray:
+    """Basis derivatives ``d^order N_i / du^order (u_s)``, shape ``(samples, n)``, float64.
+
+    ``order`` is 1 or 2; the derivative is with respect to the curve parameter ``u`` in
+    ``[0, 1]`` (so ``c'(u) = D @ P`` has units of terrain units per unit ``u``). At ``u = 1``
+    it is the left limit, as scipy's ``BSpline(...).derivative(order)`` evaluates it. Rows
+    sum to zero (the basis sums to one everywhere).
+
+    Example:
+      >>> derivative_matrix(4, 3, 1)[0]  # a cubic Bezier: c'(0) = 3 (P_1 - P_0)
+      array([-3.,  3.,  0.,  0.])
+    """
+    if order not in (1, 2):
+        raise ValueError(f"derivative order must be 1 or 2, got order={order!r}")
+    t = knots(n)
+    d = _basis_of_degree(t, parameters(samples), DEGREE - order)
+    # d^r N_{i,k} = k (d^{r-1} N_{i,k-1} / (t_{i+k} - t_i) - d^{r-1} N_{i+1,k-1} / (...)),
+    # applied from degree 3 - order up to 3 (an empty span's term is zero).
+    for k in range(DEGREE - order + 1, DEGREE + 1):
+        nxt = np.zeros((samples, n + DEGREE - k))
+        for i in range(n + DEGREE - k):
+            left, right = t[i + k] - t[i], t[i + k + 1] - t[i + 1]
+            if left > 0:
+                nxt[:, i] += k / left * d[:, i]
+            if right > 0:
+                nxt[:, i] -= k / right * d[:, i + 1]
+        d = nxt
+    return d
+
+
+@functools.lru_cache(maxsize=64)
+def derivative_table_t(min_points: int, max_points: int, samples: int, order: int) -> np.ndarray:
+    """Padded :func:`derivative_matrix` of every count, sample-minor like
+    :func:`basis_table_t`: ``(max_points - min_points + 1, max_points, samples)`` float32.
+
+    ``table[n - min_points, :n]`` is ``derivative_matrix(n, samples, order).T``, the padding
+    rows zero. Read-only (cached).
+    """
+    out = np.zeros((max_points - min_points + 1, max_points, samples), dtype=np.float32)
+    for n in range(min_points, max_points + 1):
+        out[n - min_points, :n] = derivative_matrix(n, samples, order).T
+    out.setflags(write=False)
+    return out
+
+
+def derivatives_xyz(
+    points: jax.Array, counts: jax.Array, min_points: int, max_points: int, samples: int,
+    order: int,
+) -> jax.Array:
+    """The curve's ``order``-th derivative in ``u`` at the samples, ``(3, N, samples)`` float32.
+
+    Traceable, no validation; the layout of :func:`curve_xyz`. ``order`` is 1 (velocity
+    ``c'``) or 2 (``c''``), terrain units per unit ``u`` (``u`` in ``[0, 1]``); as there,
+    the control points are taken relative to the source (the rows sum to zero), so
+    coincident control points give an exactly zero derivative.
+
+    Args:
+      points: ``(N, max_points, 3)`` control points.
+      counts: ``(N,)`` int, each in ``[min_points, max_points]``.
+
+    Example:
+      >>> p = jnp.array([[[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]]])
+      >>> derivatives_xyz(p, jnp.array([4]), 4, 4, 3, 1)[0, 0]  # straight, even: c' = 3
+      Array([3., 3., 3.], dtype=float32)
+    """
+    table = derivative_table_t(min_points, max_points, samples, order)
+    basis = jnp.asarray(table)[counts - min_points]  # (N, max_points, S)
+    valid = jnp.arange(max_points) < counts[:, None]
+    planes = []
+    for d in range(3):  # contiguous (N, S) planes, as in curve_xyz
+        p = points[..., d]
+        rel = jnp.where(valid, p - p[:, :1], 0.0)
+        planes.append(jnp.sum(basis * rel[:, :, None], axis=1))
+    return jnp.stack(planes)
