@@ -9,9 +9,10 @@ Modes (:data:`MODES`), each a :class:`Mode` of frozen :class:`~jaxpath.CostSetti
 
 * ``"safe"`` (:data:`SAFE_COST`, :data:`SAFE_GA`; the command line's default): λ = 12
   offspring pairs a generation, random insert/delete/update at rate 0.3 with half the
-  mutations smoothing, feasible-first ranking, S = 100 samples and a 2.5-unit margin inside
-  the clearance band, so that paths feasible at S stay feasible between the samples
-  (``scripts/quality.py`` measures it against the paper's mode);
+  mutations smoothing, feasible-first ranking, S = 100 samples, a 2.5-unit margin inside
+  the clearance band and samples at most 4 cells apart, so that paths feasible at S stay
+  feasible between the samples (``scripts/quality.py`` measures it against the paper's
+  mode);
 * ``"paper"`` (:data:`PAPER_COST`, :data:`PAPER_GA`): the paper's steady-state GA, the
   library's defaults (λ = 1, ``update`` mutation, weighted ranking, no margin).
 
@@ -36,7 +37,8 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NamedTuple, Protocol
@@ -59,6 +61,7 @@ __all__ = [
     "Mode",
     "PaperSetup",
     "default_setup",
+    "fit_to_mission",
     "paper_setup",
 ]
 
@@ -73,9 +76,12 @@ class Mode(NamedTuple):
     ga: GASettings
 
 
-SAFE_COST = CostSettings(samples=100, margin=2.5)
-"""Safe mode, cost side: the paper's S = 100 and a 2.5-unit margin inside the band, so that
-paths feasible at S samples stay feasible between them."""
+SAFE_COST = CostSettings(samples=100, margin=2.5, max_step_cells=4.0)
+"""Safe mode, cost side: the paper's S = 100, a 2.5-unit margin inside the band (on terrain
+files a tenth of the band, :func:`fit_to_mission`) and curve samples at most 4 cells apart
+(:mod:`jaxpath.costs.resolution`), so that paths feasible at S samples stay feasible between
+them. On matplotlib's Jacksboro DEM, a 12 km mission with the band 30..300 m (2000
+generations, 4 seeds): 4 of 4 runs dense-feasible with the step limit, 0 of 4 without."""
 
 SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
                      ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5)
@@ -258,6 +264,8 @@ class PlanSetup:
       description: one line naming the terrain.
       altitude: height above the ground of the default endpoints.
       title: a short name for figure titles.
+      georef: the terrain file's :class:`~jaxpath.terrain.Georef` (``None`` for generated
+        terrains and files without a coordinate system).
     """
 
     terrain: Any
@@ -268,12 +276,62 @@ class PlanSetup:
     description: str
     altitude: float = 15.0
     title: str = ""
+    georef: Any = None
 
     def settings(self, mode: str | Mode = DEFAULT_MODE) -> Mode:
         """The ``mode`` (a name of :data:`MODES`, or a :class:`Mode`) with this setup's
         overrides: ``(CostSettings, GASettings)``."""
         cost, ga = MODES[mode] if isinstance(mode, str) else mode
         return Mode(cost.replace(**self.cost), ga.replace(**self.ga))
+
+
+#: Sizing of the GA to a mission (:func:`fit_to_mission`): curve samples at most this many
+#: grid cells apart along the straight line, one control point per this many cells, the
+#: largest sample count and capacity it picks, and the margin as a share of the band.
+FIT_CELLS_PER_SAMPLE = 2.0
+FIT_CELLS_PER_POINT = 12.0
+FIT_MAX_SAMPLES = 400
+FIT_MAX_POINTS = 48
+FIT_MARGIN_SHARE = 0.1
+
+
+def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
+                   fixed: Sequence[str] = ()) -> CostSettings:
+    """``cs`` with its sample count, capacity and margin sized for the mission.
+
+    With ``L`` the straight-line length from ``source`` to ``destination`` and ``cell`` the
+    smaller grid spacing:
+
+    - ``samples = ceil(L / (2 cell))``: the GA's samples at most about two cells apart
+      (more on a path longer than the straight line), between ``cs.samples`` and
+      :data:`FIT_MAX_SAMPLES`;
+    - ``max_points = ceil(L / (12 cell))``: one control point per twelve cells, between
+      ``cs.max_points`` and :data:`FIT_MAX_POINTS`;
+    - ``margin``: a tenth of the band's width when ``cs`` has a margin (the safe mode), so
+      that it means the same on 1 m and 100 m cells; 0 stays 0 (the paper's mode).
+
+    On the paper's terrains (128 x 128 unit cells, a 175-cell mission, the band 5..30) this
+    gives the presets' own 100 samples, 16 points and 2.5 margin. Fields named in ``fixed``
+    (those the user set) are kept.
+
+    Example:
+      >>> import numpy as np
+      >>> from jaxpath.terrain import Terrain
+      >>> t = Terrain.from_array(np.zeros((400, 400)), spacing=75.0)
+      >>> fit_to_mission(SAFE_COST.replace(d_min=30.0, d_max=300.0), t, (0, 0, 100),
+      ...                (20000, 20000, 100)).samples
+      189
+    """
+    length = math.dist(source, destination)
+    cell = float(min(np.asarray(terrain.spacing, np.float64)))
+    fit = {
+        "samples": min(max(cs.samples, math.ceil(length / (FIT_CELLS_PER_SAMPLE * cell))),
+                       max(cs.samples, FIT_MAX_SAMPLES)),
+        "max_points": min(max(cs.max_points, math.ceil(length / (FIT_CELLS_PER_POINT * cell))),
+                          max(cs.max_points, FIT_MAX_POINTS)),
+        "margin": FIT_MARGIN_SHARE * (cs.d_max - cs.d_min) if cs.margin > 0 else 0.0,
+    }
+    return cs.replace(**{k: v for k, v in fit.items() if k not in fixed})
 
 
 def _grid_point(terrain, ij) -> tuple[float, float]:
@@ -294,7 +352,7 @@ def default_setup(
 ) -> PlanSetup:
     """The default planning problem: a generated terrain (``"hill"``, the paper's terrain 2;
     ``"midpoint"``, terrain 1; :data:`PAPER_SETUPS`) or a terrain file
-    (:func:`jaxpath.terrain.load`), with default endpoints.
+    (:func:`jaxpath.terrain.read`), with default endpoints.
 
     A generated terrain is the setup's (128 x 128) unless ``size``, ``seed``,
     ``height_range`` or ``spacing`` change it; hill radii scale with ``size / 128``, so the
@@ -335,11 +393,12 @@ def default_setup(
             src_ij, dst_ij = (2, 2), (n - 3, n - 3)
         alt = float(setup.endpoint_altitude) if altitude is None else float(altitude)
         cost, ga = setup.cost_overrides(), setup.ga_changes()
+        georef = None
     else:
         if size is not None or seed is not None or height_range is not None:
             raise ValueError("size, seed and height_range apply to generated terrains "
                              f"({', '.join(_GENERATORS)}), not to the file {terrain}")
-        t = _terrain.load(terrain, spacing=spacing, height_scale=height_scale)
+        t, georef = _terrain.read(terrain, spacing=spacing, height_scale=height_scale)
         ny, nx = t.shape
         if nx < 6 or ny < 6:
             src_ij, dst_ij = (0, 0), (nx - 1, ny - 1)
@@ -356,5 +415,5 @@ def default_setup(
         source=(*src, float(t.height(*src)) + alt),
         destination=(*dst, float(t.height(*dst)) + alt),
         cost=cost, ga=ga, description=desc,
-        altitude=alt, title=title,
+        altitude=alt, title=title, georef=georef,
     )

@@ -61,8 +61,9 @@ def test_extra_terms_evaluate_by_name_against_numpy():
     pts[:, :5] = [[3, 30, 8], [15, 10, 30], [24, 30, 50], [33, 38, 30], [44, 30, 8]]
     pts[1, :5, 2] = 10.0  # all below the ceiling
     ev = jaxpath.evaluate(TERRAIN, pts, np.array([5, 5]), cs)
-    assert ev.names == ("collision", "clearance", "turning", "length", "ceiling", "altitude")
-    assert ev.constraints == ("collision", "clearance", "turning", "ceiling")
+    assert ev.names == ("collision", "clearance", "turning", "length", "resolution", "ceiling",
+                        "altitude")
+    assert ev.constraints == ("collision", "clearance", "turning", "resolution", "ceiling")
     curve = np.asarray(jaxpath.sample_curve(pts, np.array([5, 5]), cs), np.float64)
     want = np.maximum(0.0, curve[..., 2] - 20.0).sum(axis=1)
     np.testing.assert_allclose(np.asarray(ev.term("ceiling")), want, rtol=1e-5, atol=1e-4)
@@ -71,9 +72,10 @@ def test_extra_terms_evaluate_by_name_against_numpy():
                                (curve[..., 2] - ground).mean(axis=1), rtol=1e-4)
     assert float(ev.term("ceiling")[0]) > 0 and float(ev.term("ceiling")[1]) == 0
     # The ceiling is a constraint: it decides feasibility, and weighs in the cost.
-    assert not bool(ev.satisfied[0, 3]) and bool(ev.satisfied[1, 3])
+    k = ev.constraints.index("ceiling")
+    assert not bool(ev.satisfied[0, k]) and bool(ev.satisfied[1, k])
     np.testing.assert_allclose(np.asarray(ev.cost),
-                               np.asarray(ev.normalised) @ [1, 1, 1, 1, 2.0, 0.5], rtol=1e-5)
+                               np.asarray(ev.normalised) @ [1, 1, 1, 1, 1, 2.0, 0.5], rtol=1e-5)
 
 
 def test_a_ceiling_term_keeps_the_plan_below_a_plane_the_default_plan_crosses():
@@ -110,7 +112,7 @@ def test_bad_extra_terms_are_refused(bad, match):
 
 def test_all_weights_zero_is_refused():
     with pytest.raises(ValueError, match="every cost term's weight is 0"):
-        CS.replace(weights=(0.0, 0.0, 0.0, 0.0))
+        CS.replace(weights=(0.0, 0.0, 0.0, 0.0), max_step_cells=None)
 
 
 def test_a_term_needs_a_weight_and_its_methods():

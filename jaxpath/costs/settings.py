@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from jaxpath import spline
-from jaxpath.costs import clearance, collision, length, turning
+from jaxpath.costs import clearance, collision, length, resolution, turning
 from jaxpath.costs.base import NORMALISATIONS, CostConfig, Normalisation, check_terms
 from jaxpath.mission import Mission
 
@@ -56,6 +56,10 @@ class CostSettings:
         (:func:`jaxpath.dense_check`) always uses the true band.
       stop_turns: a turn made at a stop (coincident samples) is measured between the
         arriving and the leaving direction (default True; see :mod:`jaxpath.costs.turning`).
+      max_step_cells: when set, a hard constraint that consecutive curve samples lie at most
+        this many grid cells apart (:mod:`jaxpath.costs.resolution`: the terms cannot miss
+        a ridge between samples), after the paper's terms; ``None`` (default, the paper):
+        none.
       extra_terms: further cost terms (see :func:`jaxpath.costs.term`), after the paper's.
 
     Only ``samples``, ``min_points``, ``max_points``, ``normalisation``, ``neighbourhood``,
@@ -81,6 +85,7 @@ class CostSettings:
     z_ceiling: float | None = None
     margin: float = 0.0
     stop_turns: bool = True
+    max_step_cells: float | None = None
     extra_terms: tuple[Any, ...] = ()
 
     def __post_init__(self) -> None:
@@ -132,15 +137,21 @@ class CostSettings:
         if (self.z_floor is not None and self.z_ceiling is not None
                 and self.z_ceiling <= self.z_floor):
             raise bad("z_ceiling", f"must be > z_floor={self.z_floor!r}")
+        v = self.max_step_cells
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not 0 < v < math.inf):
+            raise bad("max_step_cells", "must be None or a finite number > 0")
+        if v is not None:
+            object.__setattr__(self, "max_step_cells", float(v))
         object.__setattr__(self, "extra_terms", tuple(self.extra_terms))
         for name in ("samples", "neighbourhood", "min_points", "max_points"):
             object.__setattr__(self, name, int(getattr(self, name)))
         for name in ("d_min", "d_max", "min_angle_deg", "margin"):
             object.__setattr__(self, name, float(getattr(self, name)))
-        names = [n for n, _ in PAPER_TERMS]
+        names = [n for n, _ in PAPER_TERMS] + ["resolution"]
         for t in self.extra_terms:
             if getattr(t, "name", None) in names:
-                raise bad("extra_terms", f"a term named {t.name!r} is one of the paper's")
+                raise bad("extra_terms", f"a term named {t.name!r} is a built-in one")
         check_terms(self.terms())
 
     def replace(self, **changes) -> CostSettings:
@@ -148,10 +159,13 @@ class CostSettings:
         return dataclasses.replace(self, **changes)
 
     def terms(self) -> tuple[Any, ...]:
-        """The cost's terms: the paper's four (with ``weights``), then ``extra_terms``."""
+        """The cost's terms: the paper's four (with ``weights``), the resolution constraint
+        when ``max_step_cells`` is set, then ``extra_terms``."""
         paper = tuple(make(self, w) for (_, make), w in zip(PAPER_TERMS, self.weights,
                                                              strict=True))
-        return paper + self.extra_terms
+        step = (() if self.max_step_cells is None
+                else (resolution.Resolution(max_step_cells=self.max_step_cells),))
+        return paper + step + self.extra_terms
 
     def config(self) -> CostConfig:
         """The static part (hashable): samples, control-point range, normalisation."""
