@@ -38,8 +38,8 @@ from jaxpath import spline
 from jaxpath.backend import jit
 from jaxpath.terrain import Terrain, height_at
 
-__all__ = ["MAX_SAMPLES", "Certificate", "certify", "clearance_rates", "sample_count",
-           "slope_bound", "speed_bounds"]
+__all__ = ["MAX_SAMPLES", "Certificate", "certify", "chords", "clearance_rates",
+           "sample_count", "slope_bound", "speed_bounds"]
 
 MAX_SAMPLES = 1_000_000
 """Most samples per path the certificate takes (the bound grows beyond it, and is reported)."""
@@ -47,7 +47,7 @@ MAX_SAMPLES = 1_000_000
 
 @functools.partial(jax.tree_util.register_dataclass,
                    data_fields=["clearance_min", "clearance_max", "at_min", "at_max", "bound",
-                                "certified"], meta_fields=["samples"])
+                                "checks", "certified"], meta_fields=["samples"])
 @dataclasses.dataclass(frozen=True)
 class Certificate:
     """The certified clearance of B paths (NumPy arrays lead with B).
@@ -60,7 +60,10 @@ class Certificate:
       bound: ``(B,)`` between two samples the height lies within ``bound`` of the nearer
         sample's: over the whole curve it is in ``[clearance_min - bound, clearance_max +
         bound]``.
-      certified: ``(B,)`` bool, that interval lies inside ``[d_min, d_max]``.
+      checks: ``(B,)`` bool, every constraint term's own certificate holds (a term with a
+        host-side ``certify(points, counts)`` method, such as the no-fly zones; all True
+        where there is none).
+      certified: ``(B,)`` bool, that interval lies inside ``[d_min, d_max]`` and ``checks``.
     """
 
     samples: int
@@ -69,6 +72,7 @@ class Certificate:
     at_min: np.ndarray
     at_max: np.ndarray
     bound: np.ndarray
+    checks: np.ndarray
     certified: np.ndarray
 
 
@@ -96,6 +100,35 @@ def speed_bounds(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
         out[rows, 0] = np.linalg.norm(q[..., :2], axis=-1).max(axis=1)
         out[rows, 1] = np.abs(q[..., 2]).max(axis=1)
     return out
+
+
+CHORD_SAMPLES = (1000, 100_000)
+"""Fewest and most samples :func:`chords` takes."""
+
+
+def chords(points: np.ndarray, tolerance: float | None = None) -> tuple[np.ndarray, float]:
+    """One path's curve as chords, and how far the curve can stray from them.
+
+    For a clamped cubic B-spline with control points ``points`` ``(n, 3)`` (float64), the
+    second derivative ``c''`` is piecewise linear in ``u`` (continuous: simple knots), so
+    ``A = max |c''|`` is its largest value at the knots, exactly; between two samples
+    ``Δu`` apart the curve lies within ``A Δu^2 / 8`` of the chord joining them. The sample
+    count makes that at most ``tolerance`` (default a thousandth of the control points'
+    extent), from 1000 to 100 000 samples.
+
+    Returns:
+      ``(curve (M, 3), deviation)``: the samples at ``u = k / (M - 1)``, and the bound on
+      every point's distance from its chord (terrain units).
+    """
+    p = np.asarray(points, np.float64)
+    n = p.shape[0]
+    knots_u = spline.derivative_matrix(n, n - 2, 2)  # c'' at u = j / (n - 3), the knots
+    accel = float(np.linalg.norm(knots_u @ p, axis=1).max())
+    if tolerance is None:
+        tolerance = 1e-3 * max(float(np.ptp(p, axis=0).max()), 1e-9)
+    m = int(np.clip(math.ceil(math.sqrt(accel / (8.0 * tolerance))) + 1, *CHORD_SAMPLES))
+    curve = spline.basis_matrix(n, m) @ p
+    return curve, accel / (8.0 * (m - 1) ** 2)
 
 
 PATHS = 64
@@ -184,14 +217,16 @@ def sample_count(rates, *, d_min: float, d_max: float, tolerance: float | None =
 
 
 def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
-            tolerance: float | None = None, samples: int | None = None) -> Certificate:
+            tolerance: float | None = None, samples: int | None = None,
+            terms: tuple = ()) -> Certificate:
     """Certify B padded paths ``points`` ``(B, max_points, 3)``, ``counts`` ``(B,)`` against
     the band ``[d_min, d_max]`` (``terrain`` may be a batch of B terrains, path i on
     terrain i).
 
     ``samples``: the curve samples to check (default: enough for a bound of at most
     ``tolerance``, default ``(d_max - d_min) / 20``, from 1000 to :data:`MAX_SAMPLES`; the
-    count is traced, so any count runs the same compiled program).
+    count is traced, so any count runs the same compiled program). ``terms``: cost terms
+    whose host-side ``certify(points, counts) -> (B,) bool`` is checked as well.
     """
     points = np.asarray(points, np.float32)
     counts = np.asarray(counts, np.int32)
@@ -212,6 +247,10 @@ def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
     lo, hi, at_lo, at_hi = (np.concatenate(v)[:b].astype(np.float64) for v in zip(*parts,
                                                                                 strict=True))
     bound = rate / (2.0 * (samples - 1))
-    certified = (lo - bound >= d_min) & (hi + bound <= d_max)
+    checks = np.ones(b, bool)
+    for t in terms:
+        if getattr(t, "constraint", False) and callable(getattr(t, "certify", None)):
+            checks &= np.asarray(t.certify(points, counts), bool)
+    certified = (lo - bound >= d_min) & (hi + bound <= d_max) & checks
     return Certificate(samples=int(samples), clearance_min=lo, clearance_max=hi, at_min=at_lo,
-                       at_max=at_hi, bound=bound, certified=certified)
+                       at_max=at_hi, bound=bound, checks=checks, certified=certified)

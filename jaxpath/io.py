@@ -31,7 +31,7 @@ __all__ = [
     "write_atomic",
 ]
 
-FORMAT_VERSION = 4
+FORMAT_VERSION = 5
 """4: cost terms by name (``term_names``; raw, normalised and per-constraint feasibility
 per term) and ``fold_in(key, g)`` draws. Files of versions 2 and 3 (the fixed four-term
 layout) are refused with an error naming their version."""
@@ -93,8 +93,11 @@ def _unflatten(cls, prefix: str, z) -> Any:
     return cls(**{f.name: np.asarray(z[f"{prefix}.{f.name}"]) for f in dataclasses.fields(cls)})
 
 
-def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
+def save_result(result: Result, path: str | Path, *, georef=None) -> tuple[Path, Path]:
     """Save a :class:`~jaxpath.result.Result` as ``<stem>.npz`` and ``<stem>.json``.
+
+    ``georef`` (a :class:`~jaxpath.terrain.Georef`), when given, is stored in the JSON with
+    its CRS, so that the frame's metres can be mapped back to longitude and latitude.
 
     Returns the two paths. The JSON holds the format version, the plan's verdict (safe when
     any run's best path passes the dense re-check and its clearance is certified), the
@@ -130,7 +133,13 @@ def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
         "dense_feasible": bool(result.dense_feasible[i]),
         "clearance": {"min": float(cert.clearance_min[i]), "max": float(cert.clearance_max[i]),
                       "at_min": float(cert.at_min[i]), "at_max": float(cert.at_max[i]),
-                      "bound": float(cert.bound[i]), "certified": bool(cert.certified[i])},
+                      "bound": float(cert.bound[i]),
+                      "in_band": bool(cert.clearance_min[i] - cert.bound[i]
+                                      >= result.cost_settings.d_min
+                                      and cert.clearance_max[i] + cert.bound[i]
+                                      <= result.cost_settings.d_max),
+                      "other_constraints_certified": bool(cert.checks[i]),
+                      "certified": bool(cert.certified[i])},
         "safe": bool(result.safe[i]),
     } for i in range(result.seeds.size)]
     _write_json(js, {
@@ -144,6 +153,7 @@ def save_result(result: Result, path: str | Path) -> tuple[Path, Path]:
         "settings": settings_dict(result.cost_settings, result.ga_settings),
         "dense_samples": int(result.dense_samples),
         "wall_s": float(result.wall_s),
+        **({"georef": georef.to_dict()} if georef is not None else {}),
         "runs": runs,
     })
     return npz, js

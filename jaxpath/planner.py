@@ -537,7 +537,7 @@ def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: i
 
     def certify_at(flat):
         return certify(on(flat), pts[flat], cnt[flat], d_min=cs.d_min, d_max=cs.d_max,
-                       samples=samples)
+                       samples=samples, terms=cs.terms())
 
     cert = certify_at(r * k + pick)
     retry = np.flatnonzero(dense_ok.any(axis=1) & ~cert.certified)

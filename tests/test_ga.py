@@ -261,11 +261,11 @@ def test_save_load_and_resume_are_identical(batch, tmp_path):
 
 
 def test_results_and_checkpoints_of_older_versions_are_refused(batch, tmp_path):
-    # Version 4 carries the terms by name; 3 had four fixed columns and other draws.
+    # Version 5 adds the constraint terms' certificates; 4 had none, 3 four fixed columns.
     npz, js = jaxpath.save_result(batch, tmp_path / "old")
     meta = json.loads(js.read_text())
-    js.write_text(json.dumps({**meta, "format_version": 3}))
-    with pytest.raises(ValueError, match="format version 3; this jaxpath reads version 4"):
+    js.write_text(json.dumps({**meta, "format_version": 4}))
+    with pytest.raises(ValueError, match="format version 4; this jaxpath reads version 5"):
         jaxpath.load_result(js)
     ck = tmp_path / "ck.npz"
     jaxpath.run(TERRAIN, SRC, DST, CS, dataclasses.replace(GS, generations=2), SEEDS,
@@ -273,9 +273,9 @@ def test_results_and_checkpoints_of_older_versions_are_refused(batch, tmp_path):
     with np.load(ck) as z:
         arrays = {k: z[k] for k in z.files}
     arrays["meta"] = np.asarray(json.dumps({**json.loads(str(arrays["meta"])),
-                                            "format_version": 3}))
+                                            "format_version": 4}))
     np.savez(ck, **arrays)
-    with pytest.raises(ValueError, match="checkpoint of version 4 .version 3"):
+    with pytest.raises(ValueError, match="checkpoint of version 5 .version 4"):
         jaxpath.run(TERRAIN, SRC, DST, CS, dataclasses.replace(GS, generations=2), SEEDS,
                     resume=ck)
 
