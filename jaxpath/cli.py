@@ -326,6 +326,24 @@ class _Option:
     kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
+def _export_path(v: Any) -> str:
+    from jaxpath.export import FORMATS
+
+    if Path(str(v)).suffix.lower() not in FORMATS:
+        raise _RangeError(f"{v!r}: the extension must be one of {', '.join(FORMATS)}")
+    return str(v)
+
+
+def _lonlat(v: Any) -> tuple[float, ...]:
+    if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) not in (2, 3):
+        raise ValueError(f"expected 2 or 3 numbers (lat lon [alt]), got {v!r}")
+    out = tuple(_number(float)(x) for x in v)
+    if not -90.0 <= out[0] <= 90.0:
+        raise ValueError(f"latitude {out[0]:g} must lie in [-90, 90] degrees "
+                         "(the order is LAT LON)")
+    return out
+
+
 def _point(v: Any) -> tuple[float, ...]:
     if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) not in (2, 3):
         raise ValueError(f"expected 2 or 3 numbers (x y [z]), got {v!r}")
@@ -413,10 +431,35 @@ def _plan_options() -> list[_Option]:
         _Option("destination", ("--destination",), _point,
                 "destination point, as --source (default: 2 cells in from the north-east "
                 "corner)", {"nargs": "+", "type": float, "metavar": "X Y [Z]"}),
+        _Option("source_lonlat", ("--from",), _lonlat,
+                "source as latitude and longitude (degrees, WGS 84) on a georeferenced "
+                "terrain; ALT in metres above mean sea level, default --altitude above the "
+                "ground. Instead of --source",
+                {"nargs": "+", "type": float, "metavar": "LAT LON [ALT]"}),
+        _Option("destination_lonlat", ("--to",), _lonlat,
+                "destination as latitude and longitude, as --from. Instead of --destination",
+                {"nargs": "+", "type": float, "metavar": "LAT LON [ALT]"}),
         _Option("altitude", ("--altitude",), _number(float),
                 "height above the ground of an endpoint given without Z (default 15)",
                 {"metavar": "FLOAT"}),
         _Option("mode", ("--mode",), _mode, _mode_help(), {"metavar": "safe|paper"}),
+        _Option("zones", ("--zones",), str,
+                "no-fly zones from a GeoJSON file, a hard constraint certified over the whole "
+                "curve: Point features with a 'radius' property (metres) are cylinders, "
+                "Polygons prisms; optional 'floor' and 'ceiling' properties in metres above "
+                "mean sea level; lon/lat on a georeferenced terrain, the terrain's x, y "
+                "otherwise (jaxpath.zones.read_geojson)", {"metavar": "FILE.geojson"}),
+        _Option("zone_buffer", ("--zone-buffer",), _number(float),
+                "how far outside the zones the GA keeps, metres (default: the band margin); "
+                "the certificate checks the zones as they are", {"metavar": "M"}),
+        _Option("min_turn_radius", ("--min-turn-radius",), _optional(_number(float)),
+                "smallest turn radius the aircraft flies, metres (terrain units): a hard "
+                "constraint on the curve's curvature at every sample (default none; "
+                "jaxpath.costs.limits.TurnRadius)", {"metavar": "M"}),
+        _Option("max_climb", ("--max-climb",), _optional(_number(float)),
+                "steepest climb and descent angle, degrees in (0, 90): a hard constraint "
+                "on the curve's flight-path angle at every sample (default none; "
+                "jaxpath.costs.limits.Climb)", {"metavar": "DEG"}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
                 "kept (default 4)", {"metavar": "N"}),
@@ -427,6 +470,20 @@ def _plan_options() -> list[_Option]:
                 "about a tenth of the generations; all of them with --no-progress)",
                 {"metavar": "INT"}),
         _Option("out", ("--out",), str, "output folder (default out/plan)", {"metavar": "DIR"}),
+        _Option("export", ("--export",), _export_path,
+                "also write the safe path as waypoints an autopilot loads, the format from "
+                "the extension: .waypoints (QGroundControl WPL 110), .plan (QGroundControl, "
+                "zones as its geofence), .geojson (LineString lon, lat, alt); repeatable; "
+                "needs a georeferenced terrain. The straight legs between waypoints are "
+                "checked exactly against the band",
+                {"action": "append", "metavar": "FILE"}),
+        _Option("export_altitude", ("--export-altitude",), _choice(("msl", "terrain")),
+                "altitudes in the exported files: msl (metres above mean sea level, MAVLink "
+                "frame 0; default) or terrain (above this DEM's ground, frame 10)",
+                {"metavar": "msl|terrain"}),
+        _Option("max_deviation", ("--max-deviation",), _number(float),
+                "largest distance of the curve from the exported legs, metres (default a "
+                "tenth of the band's width)", {"metavar": "M"}),
         _Option("progress", ("--progress",), _boolean,
                 "print progress per chunk on stderr (default on; --no-progress turns it off)",
                 {"action": argparse.BooleanOptionalAction}),
@@ -436,8 +493,11 @@ def _plan_options() -> list[_Option]:
 _PLAN_DEFAULTS: dict[str, Any] = {
     "terrain": "hill", "terrain_seed": None, "size": None, "height_range": None,
     "spacing": None, "height_scale": 1.0, "source": None, "destination": None,
-    "altitude": None, "mode": "safe", "seeds": 4, "first_seed": 0, "chunk": None,
-    "out": "out/plan",
+    "source_lonlat": None, "destination_lonlat": None,
+    "altitude": None, "mode": "safe", "zones": None, "zone_buffer": None,
+    "min_turn_radius": None, "max_climb": None,
+    "seeds": 4, "first_seed": 0, "chunk": None,
+    "out": "out/plan", "export": None, "export_altitude": "msl", "max_deviation": None,
     "progress": True,
 }
 
@@ -484,6 +544,67 @@ def _endpoint(name: str, given: Sequence[float] | None, default: tuple[float, fl
         raise CLIError(f"{name}=({x:g}, {y:g}, {z:g}) is not above the ground (height "
                        f"{ground:.3f} there)")
     return (x, y, z)
+
+
+def _read_zones(plan: dict[str, Any], setup, source, destination) -> list[Any]:
+    """``--zones``: the file's zones in the planning frame; an endpoint inside one is an
+    error."""
+    if plan["zones"] is None:
+        return []
+    import numpy as np
+
+    from jaxpath.zones import point_distances, read_geojson
+
+    try:
+        zones = read_geojson(plan["zones"], setup.georef)
+    except FileNotFoundError:
+        raise CLIError(f"--zones: file not found: {plan['zones']}") from None
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--zones: {e}") from None
+    if not zones:
+        raise CLIError(f"--zones: {plan['zones']} holds no zone")
+    d = point_distances([source, destination], zones)  # (2, Z)
+    for row, name in zip(d, ("source", "destination"), strict=True):
+        if (row <= 0).any():
+            z = zones[int(np.argmax(row <= 0))]
+            raise CLIError(f"the {name} lies inside the no-fly zone {z.name or z!r}")
+    return zones
+
+
+def _limit_terms(plan: dict[str, Any]) -> tuple[Any, ...]:
+    """The flight-limit terms ``--min-turn-radius`` and ``--max-climb`` ask for."""
+    from jaxpath.costs.limits import Climb, TurnRadius
+
+    terms: list[Any] = []
+    for key, flag, make in (("min_turn_radius", "--min-turn-radius",
+                             lambda v: TurnRadius(min_radius=v)),
+                            ("max_climb", "--max-climb", lambda v: Climb(max_climb_deg=v))):
+        if plan[key] is None:
+            continue
+        try:
+            t = make(plan[key])
+            t.check()
+        except ValueError as e:
+            raise CLIError(f"{flag}: {e}") from None
+        terms.append(t)
+    return tuple(terms)
+
+
+def _from_lonlat(flag: str, given: Sequence[float], setup) -> tuple[float, ...]:
+    """``(x, y[, z])`` in the planning frame of ``--from``/``--to``'s ``LAT LON [ALT]``."""
+    if setup.georef is None:
+        raise CLIError(f"{flag} needs a georeferenced terrain (a GeoTIFF or .hgt with a "
+                       "coordinate system, or an .npz with longitudes and latitudes); "
+                       f"{setup.title or 'this terrain'} has none: give --source/--destination "
+                       "in its own x, y")
+    lat, lon = given[0], given[1]
+    x, y = (float(v) for v in setup.georef.from_lonlat(lon, lat))
+    if not setup.terrain.contains(x, y):
+        lon_lo, lat_lo = setup.georef.to_lonlat(*setup.terrain.extent[::2])
+        lon_hi, lat_hi = setup.georef.to_lonlat(*setup.terrain.extent[1::2])
+        raise CLIError(f"{flag} {lat:g} {lon:g} lies outside the terrain (lat in "
+                       f"[{lat_lo:.5f}, {lat_hi:.5f}], lon in [{lon_lo:.5f}, {lon_hi:.5f}])")
+    return (x, y) if len(given) == 2 else (x, y, float(given[2]))
 
 
 # ------------------------------------------------------------------------------- TOML
@@ -560,7 +681,8 @@ def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> Non
     run = p.add_argument_group("runs and output")
     for o in _plan_options():
         group = g if o.name in ("terrain", "terrain_seed", "size", "height_range", "spacing",
-                                "height_scale", "source", "destination", "altitude") else run
+                                "height_scale", "source", "destination", "source_lonlat",
+                                "destination_lonlat", "altitude") else run
         kw = {"type": o.parse, **o.kwargs}
         if kw.get("action") is not None:
             kw.pop("type", None)
@@ -724,6 +846,10 @@ def failure_report(cs, result, best: int) -> str:
         what = (f"best run (seed {seed}) flies {hi - cs.d_max:.4g} above the band (d_max "
                 f"{cs.d_max:g}) at {c.at_max[best]:.4g} along the path")
         advice = "a wider band (--d-max), more control points (--max-points) or --generations"
+    elif not c.checks[best]:
+        what = (f"best run (seed {seed}) keeps its clearance in the band but its curve is not "
+                "certified clear of the no-fly zones between its samples")
+        advice = "a larger zone buffer (--zone-buffer) or more --generations"
     elif not c.certified[best]:
         what = (f"best run (seed {seed}) stays in the band at all {c.samples} checked samples, "
                 f"but between them its clearance is only certified within {bound:.3g} of "
@@ -854,6 +980,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
 
     from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
+    from jaxpath.presets import fit_to_mission
 
     given = vars(ns)
     config = read_config(ns.config, fields) if ns.config else {"plan": {}, "cost": {},
@@ -861,16 +988,40 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     plan = dict(_PLAN_DEFAULTS)
     plan.update(config["plan"])
     plan.update({k[len("plan__"):]: v for k, v in given.items() if k.startswith("plan__")})
-    for key in ("source", "destination"):
+    for key, flag, parse in (("source", "--source", _point),
+                             ("destination", "--destination", _point),
+                             ("source_lonlat", "--from", _lonlat),
+                             ("destination_lonlat", "--to", _lonlat)):
         if plan[key] is not None:
             try:
-                plan[key] = _point(plan[key])
+                plan[key] = parse(plan[key])
             except ValueError as e:
-                raise CLIError(f"--{key}: {e}") from None
+                raise CLIError(f"{flag}: {e}") from None
+    for key, flag, other in (("source", "--source", "--from"),
+                             ("destination", "--destination", "--to")):
+        if plan[key] is not None and plan[f"{key}_lonlat"] is not None:
+            raise CLIError(f"give {flag} or {other}, not both")
+
+    exports = plan["export"] or []
+    if isinstance(exports, str):
+        exports = [exports]
+    try:
+        exports = [_export_path(e) for e in exports]
+    except ValueError as e:
+        raise CLIError(f"--export {e}") from None
+    if plan["max_deviation"] is not None and not plan["max_deviation"] > 0:
+        raise CLIError(f"--max-deviation must be > 0 metres, got {plan['max_deviation']}")
 
     setup = _plan_setup(plan)  # the terrain, its default endpoints and its setup's overrides
     terrain = setup.terrain
     altitude = setup.altitude
+    if exports and setup.georef is None:
+        raise CLIError("--export needs a georeferenced terrain (a GeoTIFF or .hgt with a "
+                       "coordinate system, or an .npz with longitudes and latitudes): an "
+                       "autopilot takes latitudes and longitudes")
+    for key, flag in (("source", "--from"), ("destination", "--to")):
+        if plan[f"{key}_lonlat"] is not None:
+            plan[key] = _from_lonlat(flag, plan[f"{key}_lonlat"], setup)
     source = _endpoint("source", plan["source"], setup.source, terrain, altitude)
     destination = _endpoint("destination", plan["destination"], setup.destination, terrain,
                             altitude)
@@ -885,6 +1036,19 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         if f.dest in given:
             values[f.section][f.name] = f.parse(given[f.dest])
     cs = CostSettings(**values["cost"])
+    # Samples, capacity and margin follow the mission unless the user set them.
+    user_set = set(config["cost"]) | {f.name for f in fields
+                                      if f.section == "cost" and f.dest in given}
+    cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
+    zones = _read_zones(plan, setup, source, destination)
+    if zones:
+        from jaxpath.costs.zones import no_fly
+
+        buffer = cs.margin if plan["zone_buffer"] is None else plan["zone_buffer"]
+        if not (math.isfinite(buffer) and buffer >= 0):
+            raise CLIError(f"--zone-buffer must be a finite number >= 0, got {buffer}")
+        cs = cs.replace(extra_terms=cs.extra_terms + (no_fly(zones, buffer=buffer),))
+    cs = cs.replace(extra_terms=cs.extra_terms + _limit_terms(plan))
     gs = GASettings(**values["ga"])
     gs.check(cs)
     seeds = np.arange(plan["first_seed"], plan["first_seed"] + plan["seeds"])
@@ -900,6 +1064,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             **({k: plan[k] for k in ("spacing", "height_scale") if plan[k] is not None}),
             "source": list(source), "destination": list(destination),
             "altitude": altitude, "mode": plan["mode"], "seeds": plan["seeds"],
+            **({k: plan[k] for k in ("zones", "zone_buffer", "min_turn_radius", "max_climb",
+                                     "max_deviation") if plan[k] is not None}),
+            **({"export": exports, "export_altitude": plan["export_altitude"]}
+               if exports else {}),
             "first_seed": plan["first_seed"],
             "out": str(out), "progress": plan["progress"],
             **({"chunk": plan["chunk"]} if plan["chunk"] is not None else {}),
@@ -927,7 +1095,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     best = best_run(result)
     ctrl = result.path(best)
 
-    npz, js = jaxpath.save_result(result, out / "result")
+    georef = setup.georef
+    npz, js = jaxpath.save_result(result, out / "result", georef=georef)
     path_tab = np.column_stack([ctrl.astype(np.float64),
                                 np.asarray(terrain.height(ctrl[:, 0], ctrl[:, 1]), np.float64)])
     path_tab = np.column_stack([path_tab, path_tab[:, 2] - path_tab[:, 3]])
@@ -936,8 +1105,12 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                               ([i, *map(float, row)] for i, row in enumerate(path_tab))))
     curve = _curve_table(terrain, result.best_points[best], int(result.best_counts[best]), cs,
                          result.dense_samples)
-    written.append(_write_csv(out / "curve.csv",
-                              ["u", "x", "y", "z", "ground", "clearance", "distance"],
+    header = ["u", "x", "y", "z", "ground", "clearance", "distance"]
+    if georef is not None:  # the frame's metres on the Earth as well
+        lon, lat = georef.to_lonlat(curve[:, 1], curve[:, 2])
+        curve = np.column_stack([curve, lat, lon])
+        header += ["lat", "lon"]
+    written.append(_write_csv(out / "curve.csv", header,
                               (map(float, row) for row in curve)))
     written.append(_write_text(out / "plan.toml",
                                f"# jaxpath plan: {setup.description}\n# best run: index "
@@ -945,6 +1118,17 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                                + to_toml(effective)))
     plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title)
     written += plots
+    export_note = None
+    if exports and not result.safe[best]:
+        export_note = f"not exported ({', '.join(exports)}): no safe path to fly"
+    elif exports:
+        deviation = plan["max_deviation"] or (cs.d_max - cs.d_min) / 10.0
+        try:
+            files, export_note = _export(exports, terrain, georef, curve[:, 1:4], cs,
+                                         deviation, plan["export_altitude"], zones)
+            written += files
+        except ValueError as e:
+            export_note = f"not exported: {e}"
 
     t, d = result.terms(best), result.terms(best, dense=True)
 
@@ -962,7 +1146,9 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     lines = [
         f"verdict: {verdict}",
         f"terrain: {setup.description}",
-        f"source {_fmt(source)} -> destination {_fmt(destination)}",
+        _frame_line(terrain, georef),
+        f"source {_where(source, georef)} -> destination {_where(destination, georef)}, "
+        f"{_distance(math.dist(source[:2], destination[:2]), georef)} apart",
         f"best of {seeds.size} run(s): seed {int(result.seeds[best])} "
         f"(strategy {jaxpath.STRATEGIES[int(result.strategies[best])]})",
         f"  feasible: {_yes(result.feasible[best])} at S={cs.samples} samples, "
@@ -980,17 +1166,94 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     ]
     lines.append(f"wrote {len(written)} files to {out}/:")
     lines += [f"  {p.name}" for p in written]
+    if export_note:
+        lines.append(export_note)
     if n_safe == 0:
         lines.append(failure_report(cs, result, best))
     print("\n".join(lines))
     if warning:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    return 0 if n_safe else NO_SAFE_PATH
+    exported = not exports or (export_note or "").startswith("exported")
+    return 0 if n_safe and exported else NO_SAFE_PATH
+
+
+def _export(paths: Sequence[str], terrain, georef, curve, cs, deviation: float,
+            altitude: str, zones: Sequence[Any] = ()) -> tuple[list[Path], str]:
+    """Waypoints of the dense ``curve`` (``(M, 3)``) whose straight legs stay in the band
+    and clear of ``zones``, written to each of ``paths`` (a ``.plan`` carries the zones as
+    its geofence); returns the files and a line for the summary."""
+    import numpy as np
+
+    from jaxpath import export
+    from jaxpath.zones import Cylinder, segment_distances
+
+    def legs_clear(v):
+        return (segment_distances(v, zones) > 0).all(axis=1) if zones else np.ones(
+            len(v) - 1, bool)
+
+    v = export.safe_waypoints(terrain, curve, d_min=cs.d_min, d_max=cs.d_max,
+                              max_deviation=deviation, leg_ok=legs_clear)
+    lo, hi, _ = export.leg_clearance(terrain, v)
+    lon, lat = georef.to_lonlat(v[:, 0], v[:, 1])
+    ground = np.asarray(terrain.height(v[:, 0], v[:, 1]), np.float64)
+    frame = 10 if altitude == "terrain" else 0
+    alt = v[:, 2] - ground if frame == 10 else v[:, 2]
+    lla = np.column_stack([lon, lat, alt])
+    circles, polygons = [], []
+    for z in zones:  # the fence is 2-D: a zone's floor and ceiling do not reach the file
+        if isinstance(z, Cylinder):
+            lon_c, lat_c = georef.to_lonlat(*z.centre)
+            circles.append((float(lon_c), float(lat_c), z.radius))
+        else:
+            ring = np.asarray(z.vertices, np.float64)
+            polygons.append(list(zip(*(a.tolist() for a in georef.to_lonlat(ring[:, 0],
+                                                                               ring[:, 1])),
+                                     strict=True)))
+    files = []
+    for p in paths:
+        fence = ({"fence_circles": circles, "fence_polygons": polygons}
+                 if Path(p).suffix.lower() == ".plan" else {})
+        files.append(Path(export.export(p, lla, frame=frame, home_alt=float(v[0, 2]),
+                                        **fence)))
+    ref = "above this DEM's ground" if frame == 10 else "above mean sea level"
+    return files, (f"exported {len(v)} waypoints (legs within {deviation:.3g} m of the curve, "
+                   f"clearance {lo.min():.4g} to {hi.max():.4g} m along the legs; altitudes "
+                   f"in metres {ref}): {', '.join(p.name for p in files)}")
 
 
 def _fields_of(settings) -> dict[str, Any]:
     """A settings object's init fields, ``{name: value}`` (shallow: tuples stay tuples)."""
     return {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings) if f.init}
+
+
+def _frame_line(terrain, georef) -> str:
+    """The coordinate system, the grid's spacing and its extent."""
+    import numpy as np
+
+    ny, nx = terrain.shape
+    dx, dy = (float(v) for v in np.asarray(terrain.spacing))
+    x0, x1, y0, y1 = terrain.extent
+    unit = "m" if georef is not None else "units"
+    grid = (f"grid {nx} x {ny} cells of {dx:.4g} x {dy:.4g} {unit}, extent "
+            f"{_distance(x1 - x0, georef)} x {_distance(y1 - y0, georef)}")
+    if georef is None:
+        return f"frame: local x, y (no coordinate system); {grid}"
+    lon, lat = (float(v) for v in georef.to_lonlat(0.0, 0.0))
+    return (f"frame: {georef.name}, planned in metres east/north of the south-west cell "
+            f"centre (lat {lat:.5f}, lon {lon:.5f}), z in metres above mean sea level; {grid}")
+
+
+def _distance(d: float, georef) -> str:
+    if georef is None:
+        return f"{d:.4g}"
+    return f"{d / 1000:.3g} km" if d >= 1000 else f"{d:.4g} m"
+
+
+def _where(p, georef) -> str:
+    if georef is None:
+        return _fmt(p)
+    lon, lat = (float(v) for v in georef.to_lonlat(p[0], p[1]))
+    return f"{_fmt(p)} (lat {lat:.6f}, lon {lon:.6f}, {p[2]:.1f} m)"
 
 
 def _fmt(p) -> str:

@@ -288,7 +288,7 @@ def test_bad_arguments_one_line(tmp_path, capsys, extra, needle):
 
 
 @pytest.mark.parametrize("argv, flag, hint", [
-    (["plan", "--to", "3"], "--to", "--tournament"),  # not taken for --tournament
+    (["plan", "--tourn", "3"], "--tourn", "--tournament"),  # not taken for --tournament
     (["plan", "--generation", "5"], "--generation", "--generations"),
     (["plan", "--gen=5"], "--gen", "--generations"),
     (["plan", "--pop", "20"], "--pop", "--population"),

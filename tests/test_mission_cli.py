@@ -1,0 +1,170 @@
+"""A real mission end to end on the command line: a georeferenced DEM, endpoints in
+latitude and longitude, a no-fly zone from GeoJSON and the autopilot files, read back with
+pymavlink and pyproj (independent of the planner)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from jaxpath import cli
+
+UTM = "EPSG:32617"  # UTM zone 17N (Tennessee)
+E0, N0, CELL, SIZE = 740_000.0, 4_040_000.0, 30.0, 33  # north-west corner, 30 m cells
+
+
+def _main(argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = cli.main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()
+
+
+def _lonlat(east, north):
+    from pyproj import Transformer
+
+    return Transformer.from_crs(UTM, "EPSG:4326", always_xy=True).transform(east, north)
+
+
+@pytest.fixture(scope="module")
+def mission(tmp_path_factory):
+    """A gentle slope in UTM, a cylinder zone on the straight line, lat/lon endpoints."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    d = tmp_path_factory.mktemp("mission")
+    rows, cols = np.mgrid[0:SIZE, 0:SIZE]
+    heights = (300.0 + 2.0 * cols + 1.0 * rows).astype(np.float32)  # row 0 is the north
+    dem = d / "dem.tif"
+    with rasterio.open(dem, "w", driver="GTiff", height=SIZE, width=SIZE, count=1,
+                       dtype="float32", crs=UTM, transform=from_origin(E0, N0, CELL, CELL)) as f:
+        f.write(heights, 1)
+    # Cell centres: column c at E0 + (c + 0.5) * 30, row r at N0 - (r + 0.5) * 30.
+    src = _lonlat(E0 + 3.5 * CELL, N0 - 16.5 * CELL)  # west, middle row
+    dst = _lonlat(E0 + 29.5 * CELL, N0 - 16.5 * CELL)  # east
+    centre_en = (E0 + 16.5 * CELL, N0 - 16.5 * CELL)
+    centre = _lonlat(*centre_en)
+    zones = d / "zones.geojson"
+    zones.write_text(json.dumps({"type": "FeatureCollection", "features": [{
+        "type": "Feature", "properties": {"radius": 90.0, "name": "tower"},
+        "geometry": {"type": "Point", "coordinates": list(centre)}}]}))
+    out = d / "out"
+    exports = [d / "m.waypoints", d / "m.plan", d / "m.geojson"]
+    argv = ["plan", "--terrain", dem, "--from", src[1], src[0], "--to", dst[1], dst[0],
+            "--d-min", 10, "--d-max", 150, "--altitude", 60, "--zones", zones,
+            "--population", 48, "--generations", 150, "--seeds", 2, "--no-progress",
+            "--out", out]
+    for e in exports:
+        argv += ["--export", e]
+    rc, stdout, stderr = _main(argv)
+    return dict(rc=rc, stdout=stdout, stderr=stderr, out=out, exports=exports, dem=dem,
+                heights=heights, centre_en=centre_en, zones=zones)
+
+
+def _utm(lon, lat):
+    from pyproj import Transformer
+
+    return Transformer.from_crs("EPSG:4326", UTM, always_xy=True).transform(lon, lat)
+
+
+def _ground(east, north, heights):
+    """Bilinear DEM height at UTM points (a NumPy reference over the cell centres)."""
+    c = (np.asarray(east) - E0) / CELL - 0.5
+    r = (N0 - np.asarray(north)) / CELL - 0.5
+    c0 = np.clip(np.floor(c), 0, SIZE - 2).astype(int)
+    r0 = np.clip(np.floor(r), 0, SIZE - 2).astype(int)
+    tc, tr = np.clip(c - c0, 0, 1), np.clip(r - r0, 0, 1)
+    h = heights.astype(np.float64)
+    return ((h[r0, c0] * (1 - tc) + h[r0, c0 + 1] * tc) * (1 - tr)
+            + (h[r0 + 1, c0] * (1 - tc) + h[r0 + 1, c0 + 1] * tc) * tr)
+
+
+def test_the_mission_is_safe_and_its_summary_names_the_frame(mission):
+    assert mission["rc"] == 0, mission["stdout"] + mission["stderr"]
+    out = mission["stdout"]
+    assert out.startswith("verdict: SAFE")
+    assert "frame: WGS 84 / UTM zone 17N (EPSG:32617)" in out
+    assert "grid 33 x 33 cells of 30 x 30 m" in out
+    assert "exported " in out and "m.waypoints" in out
+    meta = json.loads((mission["out"] / "result.json").read_text())
+    assert meta["georef"]["crs_name"] == "WGS 84 / UTM zone 17N (EPSG:32617)"
+    assert "no_fly" in meta["constraint_names"]
+    best = [r for r in meta["runs"] if r["safe"]]
+    assert best and all(r["clearance"]["other_constraints_certified"] for r in best)
+
+
+def test_the_exported_waypoints_fly_clear_of_the_zone_and_in_the_band(mission):
+    from pymavlink import mavwp
+
+    assert mission["rc"] == 0
+    wp = mavwp.MAVWPLoader()
+    n = wp.load(str(mission["exports"][0]))
+    items = [wp.wp(i) for i in range(n)]
+    assert all(it.frame == 0 and it.command == 16 for it in items)
+    lon = np.array([it.y for it in items[1:]])
+    lat = np.array([it.x for it in items[1:]])
+    alt = np.array([it.z for it in items[1:]])
+    east, north = _utm(lon, lat)
+    # Every straight leg, densely sampled: above the band's floor and outside the zone.
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    e = east[:-1] + t * np.diff(east)
+    nn = north[:-1] + t * np.diff(north)
+    z = alt[:-1] + t * np.diff(alt)
+    clearance = z - _ground(e, nn, mission["heights"])
+    assert clearance.min() >= 10.0 - 1e-3 and clearance.max() <= 150.0 + 1e-3
+    ce, cn = mission["centre_en"]
+    assert np.hypot(e - ce, nn - cn).min() > 90.0  # the straight line would cross it
+    # The endpoints are the ones asked for, at --altitude above the ground.
+    src = _lonlat(E0 + 3.5 * CELL, N0 - 16.5 * CELL)
+    np.testing.assert_allclose((lon[0], lat[0]), src, atol=1e-7)
+    assert abs(clearance[0, 0] - 60.0) < 0.05
+
+
+def test_the_plan_file_carries_the_zone_as_its_geofence(mission):
+    assert mission["rc"] == 0
+    plan = json.loads(mission["exports"][1].read_text())
+    circles = plan["geoFence"]["circles"]
+    assert len(circles) == 1 and circles[0]["inclusion"] is False
+    assert circles[0]["circle"]["radius"] == 90.0
+    lat, lon = circles[0]["circle"]["center"]
+    np.testing.assert_allclose(_utm(lon, lat), mission["centre_en"], atol=1e-3)
+    gj = json.loads(mission["exports"][2].read_text())
+    line = gj["features"][0]["geometry"]
+    assert line["type"] == "LineString" and len(line["coordinates"][0]) == 3
+
+
+def test_curve_csv_has_lat_lon(mission):
+    head = (mission["out"] / "curve.csv").read_text().splitlines()[0].split(",")
+    assert head[-2:] == ["lat", "lon"]
+
+
+@pytest.mark.parametrize(("extra", "needle"), [
+    (["--from", 36.5, -84.4], "--from needs a georeferenced terrain"),
+    (["--export", "a.plan"], "--export needs a georeferenced terrain"),
+    (["--export", "a.kml"], "the extension must be one of .waypoints, .plan, .geojson"),
+    (["--zones", "missing.geojson"], "--zones: file not found: missing.geojson"),
+    (["--max-climb", 95], "Climb.max_climb_deg=95.0 must lie in (0, 90)"),
+    (["--min-turn-radius", -3], "TurnRadius.min_radius=-3.0"),
+])
+def test_bad_mission_arguments_are_one_line_errors(tmp_path, capsys, extra, needle):
+    out = tmp_path / "o"
+    rc = cli.main(["plan", "--size", "33", "--out", str(out), *[str(a) for a in extra]])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("jaxpath: error: ") and needle in err and err.count("\n") == 1, err
+    assert not out.exists()  # refused before any compiled work
+
+
+def test_latitude_out_of_range_and_endpoint_in_a_zone(mission, tmp_path, capsys):
+    assert cli.main(["plan", "--terrain", str(mission["dem"]), "--from", "95", "10",
+                     "--out", str(tmp_path / "a")]) == 2
+    assert "latitude 95 must lie in [-90, 90]" in capsys.readouterr().err
+    ce, cn = mission["centre_en"]
+    lon, lat = _lonlat(ce + 10.0, cn)
+    assert cli.main(["plan", "--terrain", str(mission["dem"]), "--from", str(lat), str(lon),
+                     "--zones", str(mission["zones"]), "--out", str(tmp_path / "b")]) == 2
+    assert "the source lies inside the no-fly zone 'tower'" in capsys.readouterr().err
