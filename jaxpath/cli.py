@@ -927,8 +927,8 @@ def _curve_table(terrain, points, count, cs, samples: int):
     return np.column_stack([u, c, ground, c[:, 2] - ground, distance])
 
 
-def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
-                 ) -> tuple[list[Path], str | None]:
+def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
+                 units: str = "", zones: Sequence[Any] = ()) -> tuple[list[Path], str | None]:
     """The three figures, titled "NOT SAFE" when no run is safe; returns the paths written
     and a warning naming any that failed."""
     try:
@@ -957,9 +957,10 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str
     figures = {
         "path3d.png": lambda: plotting.plot_path_3d(
             terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"],
-            band=(cs.d_min, cs.d_max)),
+            band=(cs.d_min, cs.d_max), units=units, crop=True),
         "profile.png": lambda: plotting.plot_plan_profile(
-            terrain, ctrl, cs, title=f"{title}: best path, seed {seed}"),
+            terrain, ctrl, cs, title=f"{title}: best path, seed {seed}", units=units,
+            zones=zones),
         "convergence.png": convergence,
     }
     written, failed = [], []
@@ -1116,7 +1117,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                                f"# jaxpath plan: {setup.description}\n# best run: index "
                                f"{best}, seed {int(result.seeds[best])}\n"
                                + to_toml(effective)))
-    plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title)
+    plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title,
+                                  units="m" if georef is not None else "", zones=zones)
     written += plots
     export_note = None
     if exports and not result.safe[best]:

@@ -176,6 +176,40 @@ def out_of_band(terrain: Terrain, curve: np.ndarray, d_min: float, d_max: float)
     return (clearance < d_min) | (clearance > d_max)
 
 
+def _unit(label: str, units: str) -> str:
+    """``"x (east"`` -> ``"x (east, m)"`` or ``"x (east)"``."""
+    return f"{label}, {units})" if units else f"{label})"
+
+
+def _crop(gx: np.ndarray, gy: np.ndarray, h: np.ndarray, pts: np.ndarray):
+    """The grid around ``pts`` ``(M, 3)``: their bounding box grown by a fifth, >= 4 cells."""
+    def keep(g, lo, hi):
+        pad = max(0.2 * (hi - lo), 4 * (g[1] - g[0] if g.size > 1 else 1.0))
+        i = np.flatnonzero((g >= lo - pad) & (g <= hi + pad))
+        return slice(max(i[0] - 1, 0), min(i[-1] + 2, g.size)) if i.size else slice(None)
+
+    sx = keep(gx, pts[:, 0].min(), pts[:, 0].max())
+    sy = keep(gy, pts[:, 1].min(), pts[:, 1].max())
+    return gx[sx], gy[sy], h[sy, sx]
+
+
+def _draw_zones(ax: Axes, zones: Sequence) -> list:
+    """No-fly zones on a plan view: hatched red outlines; returns a legend handle."""
+    from matplotlib.patches import Circle, Patch, Polygon
+
+    for z in zones:
+        style = {"facecolor": (0.85, 0.1, 0.1, 0.18), "edgecolor": "#b00000", "lw": 1.4,
+                 "hatch": "//", "zorder": 3}
+        if hasattr(z, "radius"):
+            ax.add_patch(Circle(z.centre, z.radius, **style))
+        else:
+            ax.add_patch(Polygon(np.asarray(z.vertices), closed=True, **style))
+    if not zones:
+        return []
+    return [Patch(facecolor=(0.85, 0.1, 0.1, 0.18), edgecolor="#b00000", hatch="//",
+                  label=f"no-fly zone{'s' if len(zones) > 1 else ''} ({len(zones)})")]
+
+
 def plot_path_3d(
     terrain: Terrain,
     paths: Sequence[np.ndarray] | np.ndarray,
@@ -184,6 +218,8 @@ def plot_path_3d(
     title: str | None = None,
     labels: Sequence[str] | None = None,
     band: tuple[float, float] | None = None,
+    units: str = "",
+    crop: bool = False,
 ) -> Figure:
     """Shaded terrain surface with one or more paths in 3-D (paper figs. 9-10).
 
@@ -201,6 +237,9 @@ def plot_path_3d(
       labels: one legend label per path (default "path 1", ...).
       band: ``(d_min, d_max)``: draw the stretches of each curve whose height above the
         ground lies outside this band in red (a path through a mountain is hidden by it).
+      units: the length unit for the axis labels (e.g. ``"m"``; default none).
+      crop: show only the terrain around the paths (their bounding box grown by a fifth of
+        its size, at least 4 cells), so that a short mission on a large DEM is readable.
 
     Returns:
       The Figure.
@@ -221,6 +260,8 @@ def plot_path_3d(
         ax.computed_zorder = False
 
     gx, gy, h = _grid(terrain)
+    if crop and paths:
+        gx, gy, h = _crop(gx, gy, h, np.concatenate([_dense_curve(p) for p in paths]))
     step = max(1, math.ceil(max(h.shape) / MAX_SURFACE_SIDE))
     iy = np.unique(np.r_[np.arange(0, h.shape[0], step), h.shape[0] - 1])
     ix = np.unique(np.r_[np.arange(0, h.shape[1], step), h.shape[1] - 1])
@@ -272,9 +313,9 @@ def plot_path_3d(
     # zoom < 1 leaves room inside the axes for the tick and axis labels.
     ax.set_box_aspect((xr, yr, 0.45 * max(xr, yr)), zoom=0.9)
     ax.view_init(elev=38, azim=-120)
-    ax.set_xlabel("x (east)")
-    ax.set_ylabel("y (north)")
-    ax.set_zlabel("z (altitude)")
+    ax.set_xlabel(_unit("x (east", units))
+    ax.set_ylabel(_unit("y (north", units))
+    ax.set_zlabel(_unit("z (altitude", units))
     if title:
         ax.set_title(title)
     fig.colorbar(
@@ -294,6 +335,8 @@ def plot_plan_profile(
     *,
     fig: Figure | None = None,
     title: str | None = None,
+    units: str = "",
+    zones: Sequence = (),
 ) -> Figure:
     """Plan view and altitude profile of one path.
 
@@ -311,6 +354,8 @@ def plot_plan_profile(
       cost_settings: supplies ``d_min``, ``d_max`` and ``samples``.
       fig: a figure to draw on (two axes are added); default a new one.
       title: figure title.
+      units: the length unit for the axis labels (e.g. ``"m"``; default none).
+      zones: no-fly zones (:mod:`jaxpath.zones`) to draw on the plan view.
 
     Returns:
       The Figure.
@@ -340,10 +385,12 @@ def plot_plan_profile(
     ax_plan.set_xlim(extent[0], extent[1])
     ax_plan.set_ylim(extent[2], extent[3])
     ax_plan.set_aspect("equal")
-    ax_plan.set_xlabel("x (east)")
-    ax_plan.set_ylabel("y (north)")
+    ax_plan.set_xlabel(_unit("x (east", units))
+    ax_plan.set_ylabel(_unit("y (north", units))
     ax_plan.set_title("plan view")
-    ax_plan.legend(loc="lower right", fontsize=7, framealpha=0.85)
+    handles, _ = ax_plan.get_legend_handles_labels()
+    ax_plan.legend(handles=handles + _draw_zones(ax_plan, zones), loc="lower right",
+                   fontsize=7, framealpha=0.85)
     fig.colorbar(ScalarMappable(Normalize(float(h.min()), max(float(h.max()), 1e-6)),
                                 TERRAIN_CMAP), ax=ax_plan, shrink=0.8, label="ground height")
 
@@ -368,8 +415,10 @@ def plot_plan_profile(
     ax_prof.plot(cs_s[out], cs_z[out], ls="none", marker="o", ms=4, color="red",
                  label=f"cost samples out of band ({int(out.sum())}/{S})")
     ax_prof.set_xlim(0.0, s[-1] if s[-1] > 0 else 1.0)
-    ax_prof.set_xlabel("arc length along the path")
-    ax_prof.set_ylabel("altitude z")
+    ax_prof.set_xlabel(f"arc length along the path ({units})" if units
+                       else "arc length along the path")
+    ax_prof.set_ylabel("altitude z (m above mean sea level)" if units == "m"
+                       else f"altitude z ({units})" if units else "altitude z")
     ax_prof.set_title("altitude profile")
     ax_prof.legend(loc="best", fontsize=7, framealpha=0.85)
     if title:

@@ -193,3 +193,32 @@ def test_save_figure_atomic_png_and_closes(tmp_path, result):
     fig2 = plotting.plot_best_length(result.history)
     plotting.save_figure(fig2, tmp_path / "g.png", dpi=50)
     assert (tmp_path / "g.png").stat().st_size > 0
+
+
+def test_plan_view_draws_the_zones_and_the_units():
+    from matplotlib.patches import Circle, Polygon
+
+    from jaxpath.zones import Cylinder, Prism
+
+    zones = [Cylinder((16.0, 16.0), 3.0), Prism([(2, 20), (8, 20), (8, 28)], ceiling=90.0)]
+    path = np.array([[1.0, 1.0, 50.0], [10.0, 12.0, 55.0], [20.0, 22.0, 55.0],
+                     [31.0, 31.0, 50.0]])
+    fig = plotting.plot_plan_profile(TERRAIN, path, COST, units="m", zones=zones)
+    plan, prof = fig.axes[0], fig.axes[1]
+    circles = [p for p in plan.patches if isinstance(p, Circle)]
+    polys = [p for p in plan.patches if isinstance(p, Polygon)]
+    assert len(circles) == 1 and circles[0].radius == 3.0
+    assert tuple(circles[0].center) == (16.0, 16.0)
+    assert len(polys) == 1 and np.allclose(polys[0].get_xy()[:3], [(2, 20), (8, 20), (8, 28)])
+    assert "no-fly zones (2)" in _legend_texts(plan)
+    assert plan.get_xlabel() == "x (east, m)" and prof.get_xlabel().endswith("(m)")
+    assert prof.get_ylabel() == "altitude z (m above mean sea level)"
+
+
+def test_3d_view_crops_to_the_path():
+    short = np.array([[4.0, 4.0, 50.0], [6.0, 5.0, 55.0], [8.0, 6.0, 55.0], [10.0, 8.0, 50.0]])
+    fig = plotting.plot_path_3d(TERRAIN, [short], crop=True, units="m")
+    ax = fig.axes[0]
+    x0, x1 = ax.get_xlim()
+    assert 0.0 <= x0 <= 4.0 and 10.0 <= x1 < 20.0  # not the whole 0..32 grid
+    assert ax.get_zlabel() == "z (altitude, m)"
