@@ -439,6 +439,11 @@ def _plan_options() -> list[_Option]:
         _Option("destination_lonlat", ("--to",), _lonlat,
                 "destination as latitude and longitude, as --from. Instead of --destination",
                 {"nargs": "+", "type": float, "metavar": "LAT LON [ALT]"}),
+        _Option("corridor", ("--corridor",), _number(float),
+                "plan on the part of the terrain within this distance of the endpoints' "
+                "bounding box (terrain units, metres on a georeferenced DEM; default: the "
+                "whole terrain): a short mission on a large DEM copies, reduces and "
+                "certifies less", {"metavar": "M"}),
         _Option("altitude", ("--altitude",), _number(float),
                 "height above the ground of an endpoint given without Z (default 15)",
                 {"metavar": "FLOAT"}),
@@ -493,7 +498,7 @@ def _plan_options() -> list[_Option]:
 _PLAN_DEFAULTS: dict[str, Any] = {
     "terrain": "hill", "terrain_seed": None, "size": None, "height_range": None,
     "spacing": None, "height_scale": 1.0, "source": None, "destination": None,
-    "source_lonlat": None, "destination_lonlat": None,
+    "source_lonlat": None, "destination_lonlat": None, "corridor": None,
     "altitude": None, "mode": "safe", "zones": None, "zone_buffer": None,
     "min_turn_radius": None, "max_climb": None,
     "seeds": 4, "first_seed": 0, "chunk": None,
@@ -682,7 +687,7 @@ def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> Non
     for o in _plan_options():
         group = g if o.name in ("terrain", "terrain_seed", "size", "height_range", "spacing",
                                 "height_scale", "source", "destination", "source_lonlat",
-                                "destination_lonlat", "altitude") else run
+                                "destination_lonlat", "corridor", "altitude") else run
         kw = {"type": o.parse, **o.kwargs}
         if kw.get("action") is not None:
             kw.pop("type", None)
@@ -1026,6 +1031,14 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     source = _endpoint("source", plan["source"], setup.source, terrain, altitude)
     destination = _endpoint("destination", plan["destination"], setup.destination, terrain,
                             altitude)
+    if plan["corridor"] is not None:
+        m = plan["corridor"]
+        if not (math.isfinite(m) and m >= 0):
+            raise CLIError(f"--corridor must be a finite distance >= 0, got {m}")
+        terrain = terrain.crop(min(source[0], destination[0]) - m,
+                               max(source[0], destination[0]) + m,
+                               min(source[1], destination[1]) - m,
+                               max(source[1], destination[1]) + m)
 
     # Precedence: the mode's presets < the terrain setup's overrides < --config < flags.
     mode_cost, mode_ga = setup.settings(plan["mode"])
@@ -1062,7 +1075,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             "terrain": str(Path(plan["terrain"]).resolve()) if is_file else plan["terrain"],
             **({k: plan[k] for k in ("terrain_seed", "size", "height_range") if plan[k]
                 is not None}),
-            **({k: plan[k] for k in ("spacing", "height_scale") if plan[k] is not None}),
+            **({k: plan[k] for k in ("spacing", "height_scale", "corridor")
+                if plan[k] is not None}),
             "source": list(source), "destination": list(destination),
             "altitude": altitude, "mode": plan["mode"], "seeds": plan["seeds"],
             **({k: plan[k] for k in ("zones", "zone_buffer", "min_turn_radius", "max_climb",

@@ -65,9 +65,9 @@ class Mission:
 def box(terrain: Terrain, mission: Mission) -> tuple[jax.Array, jax.Array]:
     """``(lower, upper)`` corners ``(3,)`` of the flight box (traceable)."""
     ny, nx = terrain.heights.shape
-    h = terrain.heights
-    z_lo = jnp.where(jnp.isnan(mission.z_floor), jnp.min(h), mission.z_floor)
-    z_hi = jnp.where(jnp.isnan(mission.z_ceiling), jnp.max(h) + 2.0 * mission.d_max,
+    h_lo, h_hi = terrain.height_range[0], terrain.height_range[1]
+    z_lo = jnp.where(jnp.isnan(mission.z_floor), h_lo, mission.z_floor)
+    z_hi = jnp.where(jnp.isnan(mission.z_ceiling), h_hi + 2.0 * mission.d_max,
                      mission.z_ceiling)
     lo = jnp.stack([terrain.origin[0], terrain.origin[1], z_lo])
     hi = jnp.stack([terrain.origin[0] + (nx - 1) * terrain.spacing[0],

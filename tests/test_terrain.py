@@ -94,7 +94,9 @@ def test_height_at_clamps_outside_to_the_edge_value() -> None:
 
 def test_terrain_is_a_pytree_jit() -> None:
     t, _ = _random_terrain(5)
-    assert len(jax.tree_util.tree_leaves(t)) == 3
+    assert len(jax.tree_util.tree_leaves(t)) == 4
+    h = np.asarray(t.heights)
+    assert np.asarray(t.height_range).tolist() == [h.min(), h.max()]
     x = jnp.linspace(-100.0, 100.0, 11)
     y = jnp.linspace(-80.0, 90.0, 11)
     np.testing.assert_allclose(jax.jit(height_at)(t, x, y), height_at(t, x, y), rtol=1e-6)
@@ -726,3 +728,20 @@ def test_load_bad_spacing_and_height_scale(tmp_path: Path) -> None:
         load(f, height_scale=0)
     with pytest.raises(ValueError, match="key='x' only applies to .npz"):
         load(f, key="x")
+
+
+def test_crop_keeps_the_heights_and_the_frame() -> None:
+    t, _ = _random_terrain(7)
+    x0, x1, y0, y1 = t.extent
+    box = (x0 + 0.3 * (x1 - x0), x0 + 0.6 * (x1 - x0), y0 + 0.2 * (y1 - y0), y0 + 0.5 * (y1 - y0))
+    c = t.crop(*box)
+    cx0, cx1, cy0, cy1 = c.extent
+    assert cx0 <= box[0] and cx1 >= box[1] and cy0 <= box[2] and cy1 >= box[3]
+    assert c.shape[0] < t.shape[0] and c.shape[1] < t.shape[1]
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(box[0], box[1], 500), rng.uniform(box[2], box[3], 500)
+    np.testing.assert_allclose(c.height(x, y), t.height(x, y), rtol=1e-5, atol=1e-4)
+    h = np.asarray(c.heights)
+    assert np.asarray(c.height_range).tolist() == [h.min(), h.max()]
+    with pytest.raises(ValueError, match="crop box"):
+        t.crop(5.0, 1.0, 0.0, 1.0)

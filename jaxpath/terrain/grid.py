@@ -26,6 +26,9 @@ class Terrain:
       heights: ``(ny, nx)`` float32, metres (or any length unit, used consistently).
       spacing: ``(2,)`` float32 grid spacing ``(dx, dy)``, > 0.
       origin: ``(2,)`` float32 world ``(x, y)`` of grid point ``(0, 0)``.
+      height_range: ``(2,)`` float32 the lowest and highest height, computed once here so
+        that the flight box's defaults do not reduce the whole grid at every evaluation
+        (20% of a generation on a 4000 x 4000 DEM).
 
     Example:
       >>> t = Terrain.from_array(np.zeros((8, 8)), spacing=2.0)
@@ -36,6 +39,7 @@ class Terrain:
     heights: jax.Array
     spacing: jax.Array
     origin: jax.Array
+    height_range: jax.Array
 
     @classmethod
     def from_array(
@@ -82,6 +86,7 @@ class Terrain:
             heights=jnp.asarray(h, dtype=jnp.float32),
             spacing=jnp.asarray(sp, dtype=jnp.float32),
             origin=jnp.asarray(org, dtype=jnp.float32),
+            height_range=jnp.asarray([h.min(), h.max()], dtype=jnp.float32),
         )
 
     @property
@@ -101,6 +106,37 @@ class Terrain:
         """Whether world ``(x, y)`` lies inside the grid's extent (host-side)."""
         x0, x1, y0, y1 = self.extent
         return bool(x0 <= x <= x1 and y0 <= y <= y1)
+
+    def crop(self, x_min: float, x_max: float, y_min: float, y_max: float) -> Terrain:
+        """The smallest sub-grid whose grid points cover ``[x_min, x_max] x [y_min,
+        y_max]`` (clipped to this grid, at least 2 x 2), in the same frame (host-side).
+
+        Heights inside the box are unchanged, so a mission far from the DEM's edges plans
+        on its corridor alone (less to copy, to reduce and to certify).
+
+        Example:
+          >>> t = Terrain.from_array(np.arange(100.0).reshape(10, 10), spacing=2.0)
+          >>> c = t.crop(3.0, 7.0, 0.0, 4.0)
+          >>> c.shape, c.extent
+          ((3, 4), (2.0, 8.0, 0.0, 4.0))
+        """
+        bounds = (x_min, x_max, y_min, y_max)
+        if not all(np.isfinite(bounds)) or x_max < x_min or y_max < y_min:
+            raise ValueError(f"crop box {bounds} must be finite with min <= max")
+        h = np.asarray(self.heights)
+        ny, nx = h.shape
+        (ox, oy), (dx, dy) = np.asarray(self.origin, np.float64), np.asarray(self.spacing,
+                                                                             np.float64)
+
+        def span(lo: float, hi: float, o: float, d: float, n: int) -> tuple[int, int]:
+            i0 = int(np.clip(np.floor((lo - o) / d), 0, n - 2))
+            i1 = int(np.clip(np.ceil((hi - o) / d), i0 + 1, n - 1))
+            return i0, i1
+
+        ix0, ix1 = span(x_min, x_max, ox, dx, nx)
+        iy0, iy1 = span(y_min, y_max, oy, dy, ny)
+        return Terrain.from_array(h[iy0:iy1 + 1, ix0:ix1 + 1], spacing=(dx, dy),
+                                  origin=(ox + ix0 * dx, oy + iy0 * dy))
 
     def height(self, x, y) -> np.ndarray:
         """Bilinear height at world ``(x, y)`` on the host (NumPy float64, any matching
