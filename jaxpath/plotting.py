@@ -310,12 +310,17 @@ def plot_path_3d(
     ax.set_ylim(gy[0], gy[-1])
     ax.set_zlim(zmin, zmax + 0.05 * (zmax - zmin + 1.0))
     xr, yr = gx[-1] - gx[0], gy[-1] - gy[0]
+    zr = zmax + 0.05 * (zmax - zmin + 1.0) - zmin
     # zoom < 1 leaves room inside the axes for the tick and axis labels.
     ax.set_box_aspect((xr, yr, 0.45 * max(xr, yr)), zoom=0.9)
     ax.view_init(elev=38, azim=-120)
     ax.set_xlabel(_unit("x (east", units))
     ax.set_ylabel(_unit("y (north", units))
-    ax.set_zlabel(_unit("z (altitude", units))
+    exaggeration = 0.45 * max(xr, yr) / zr if zr > 0 else 1.0
+    notes = [units] if units else []
+    if abs(exaggeration - 1.0) > 0.05:  # say how much taller the relief is drawn
+        notes.append(f"vertical x{exaggeration:.2g}")
+    ax.set_zlabel(f"z (altitude, {'; '.join(notes)})" if notes else "z (altitude)")
     if title:
         ax.set_title(title)
     fig.colorbar(

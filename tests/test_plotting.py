@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -221,4 +223,4 @@ def test_3d_view_crops_to_the_path():
     ax = fig.axes[0]
     x0, x1 = ax.get_xlim()
     assert 0.0 <= x0 <= 4.0 and 10.0 <= x1 < 20.0  # not the whole 0..32 grid
-    assert ax.get_zlabel() == "z (altitude, m)"
+    assert re.fullmatch(r"z \(altitude, m; vertical x[0-9.]+\)", ax.get_zlabel())
