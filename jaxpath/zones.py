@@ -31,16 +31,18 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import jax
 import numpy as np
 
-__all__ = ["Cylinder", "Georef", "Prism", "Zone", "ZoneArrays", "clear_of_zones",
+from jaxpath import geojson
+from jaxpath.terrain.geo import Georef
+
+__all__ = ["Cylinder", "Prism", "Zone", "ZoneArrays", "clear_of_zones",
            "pack", "point_distances", "read_geojson", "segment_distances", "unpack"]
 
 CYLINDER_BLOCK = 4
@@ -208,14 +210,6 @@ def _span(z: Zone) -> tuple[float, float]:
 # ------------------------------------------------------------------------------ GeoJSON
 
 
-class Georef(Protocol):
-    """Lon/lat to the planning frame: ``from_lonlat(lon, lat) -> (x, y)``, NumPy arrays of
-    degrees in, metres out."""
-
-    def from_lonlat(self, lon: np.ndarray, lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ...
-
-
 def _local(ring: Any, georef: Georef | None, where: str) -> list[tuple[float, float]]:
     """GeoJSON positions (``[x, y]`` or ``[lon, lat]``, altitude ignored) in the frame."""
     try:
@@ -298,21 +292,8 @@ def read_geojson(path: str | Path, georef: Georef | None = None) -> list[Zone]:
       (100.0, 200.0)
     """
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not JSON ({e})") from None
-    kind = doc.get("type") if isinstance(doc, dict) else None
-    if kind == "FeatureCollection":
-        features = doc.get("features")
-        if not isinstance(features, list):
-            raise ValueError(f"{path}: a FeatureCollection needs a 'features' list")
-    elif kind == "Feature":
-        features = [doc]
-    else:
-        raise ValueError(f"{path}: expected a GeoJSON FeatureCollection or Feature, got "
-                         f"type {kind!r}")
-    return [z for i, f in enumerate(features) for z in _feature(f, georef, f"{path}: feature {i}")]
+    found = geojson.features(path)
+    return [z for i, f in enumerate(found) for z in _feature(f, georef, f"{path}: feature {i}")]
 
 
 # ------------------------------------------------------------------------------ packing
