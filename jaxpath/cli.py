@@ -326,6 +326,12 @@ class _Option:
     kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
+def _station_option(v: Any) -> tuple[float, float, float]:
+    if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) != 3:
+        raise ValueError(f"expected 3 numbers (x y height), got {v!r}")
+    return tuple(_number(float)(x) for x in v)
+
+
 def _export_path(v: Any) -> str:
     from jaxpath.export import FORMATS
 
@@ -457,6 +463,23 @@ def _plan_options() -> list[_Option]:
         _Option("zone_buffer", ("--zone-buffer",), _number(float),
                 "how far outside the zones the GA keeps, metres (default: the band margin); "
                 "the certificate checks the zones as they are", {"metavar": "M"}),
+        _Option("station", ("--station",), _station_option,
+                "a ground station at X Y (the frame of --source) with its antenna HEIGHT "
+                "metres above the ground; the path keeps in its line of sight, a hard "
+                "constraint certified over the whole curve (jaxpath.costs.sight); "
+                "repeatable: in sight of any one station is enough",
+                {"action": "append", "nargs": 3, "type": float,
+                 "metavar": ("X", "Y", "HEIGHT")}),
+        _Option("stations", ("--stations",), str,
+                "ground stations from a GeoJSON file: Point features with optional "
+                "'height' (antenna, metres above the ground, default 2) and 'range' (metres) "
+                "properties; lon/lat on a georeferenced terrain (jaxpath.stations)",
+                {"metavar": "FILE.geojson"}),
+        _Option("sight", ("--sight",), _choice(("hard", "soft")),
+                "line of sight as a hard constraint (default) or a soft objective weighed "
+                "by --sight-weight", {"metavar": "hard|soft"}),
+        _Option("sight_weight", ("--sight-weight",), _number(float),
+                "weight of the line-of-sight term (default 1)", {"metavar": "W"}),
         _Option("min_turn_radius", ("--min-turn-radius",), _optional(_number(float)),
                 "smallest turn radius the aircraft flies, metres (terrain units): a hard "
                 "constraint on the curve's curvature at every sample (default none; "
@@ -500,6 +523,7 @@ _PLAN_DEFAULTS: dict[str, Any] = {
     "spacing": None, "height_scale": 1.0, "source": None, "destination": None,
     "source_lonlat": None, "destination_lonlat": None, "corridor": None,
     "altitude": None, "mode": "safe", "zones": None, "zone_buffer": None,
+    "station": None, "stations": None, "sight": "hard", "sight_weight": 1.0,
     "min_turn_radius": None, "max_climb": None,
     "seeds": 4, "first_seed": 0, "chunk": None,
     "out": "out/plan", "export": None, "export_altitude": "msl", "max_deviation": None,
@@ -574,6 +598,30 @@ def _read_zones(plan: dict[str, Any], setup, source, destination) -> list[Any]:
             z = zones[int(np.argmax(row <= 0))]
             raise CLIError(f"the {name} lies inside the no-fly zone {z.name or z!r}")
     return zones
+
+
+def _read_stations(plan: dict[str, Any], setup, terrain) -> list[Any]:
+    """``--station`` and ``--stations``: the ground stations in the planning frame."""
+    from jaxpath.stations import Station, read_geojson
+
+    out = []
+    try:
+        for i, st in enumerate(plan["station"] or []):
+            st = _station_option(st)
+            out.append(Station((st[0], st[1]), height=st[2], name=f"station {i + 1}"))
+        if plan["stations"] is not None:
+            out += read_geojson(plan["stations"], setup.georef)
+    except FileNotFoundError:
+        raise CLIError(f"--stations: file not found: {plan['stations']}") from None
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--station/--stations: {e}") from None
+    for st in out:
+        if not terrain.contains(*st.position):
+            x0, x1, y0, y1 = terrain.extent
+            raise CLIError(f"{st.name or 'a station'} at ({st.position[0]:g}, "
+                           f"{st.position[1]:g}) lies outside the terrain (x in [{x0:g}, "
+                           f"{x1:g}], y in [{y0:g}, {y1:g}])")
+    return out
 
 
 def _limit_terms(plan: dict[str, Any]) -> tuple[Any, ...]:
@@ -836,6 +884,8 @@ NO_SAFE_PATH = 3
 def failure_report(cs, result, best: int) -> str:
     """One line saying how run ``best``'s path fails (from its certificate and dense check)
     and what would help."""
+    import numpy as np
+
     c = result.certificate
     lo, hi, bound = c.clearance_min[best], c.clearance_max[best], c.bound[best]
     seed = int(result.seeds[best])
@@ -852,9 +902,14 @@ def failure_report(cs, result, best: int) -> str:
                 f"{cs.d_max:g}) at {c.at_max[best]:.4g} along the path")
         advice = "a wider band (--d-max), more control points (--max-points) or --generations"
     elif not c.checks[best]:
-        what = (f"best run (seed {seed}) keeps its clearance in the band but its curve is not "
-                "certified clear of the no-fly zones between its samples")
-        advice = "a larger zone buffer (--zone-buffer) or more --generations"
+        n = int(result.best_counts[best])
+        failed = [t.name for t in cs.terms() if t.constraint and hasattr(t, "certify")
+                  and not t.certify(result.best_points[best:best + 1], np.array([n]))[0]]
+        what = (f"best run (seed {seed}) keeps its clearance in the band but its whole curve "
+                f"is not certified for {', '.join(failed) or 'its constraints'}")
+        advice = ("a larger --zone-buffer, " if "no_fly" in failed else "") + (
+            "another --station or a higher antenna, " if "sight" in failed else "") + (
+            "more --generations")
     elif not c.certified[best]:
         what = (f"best run (seed {seed}) stays in the band at all {c.samples} checked samples, "
                 f"but between them its clearance is only certified within {bound:.3g} of "
@@ -933,7 +988,8 @@ def _curve_table(terrain, points, count, cs, samples: int):
 
 
 def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
-                 units: str = "", zones: Sequence[Any] = ()) -> tuple[list[Path], str | None]:
+                 units: str = "", zones: Sequence[Any] = (), stations: Sequence[Any] = ()
+                 ) -> tuple[list[Path], str | None]:
     """The three figures, titled "NOT SAFE" when no run is safe; returns the paths written
     and a warning naming any that failed."""
     try:
@@ -965,7 +1021,7 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
             band=(cs.d_min, cs.d_max), units=units, crop=True),
         "profile.png": lambda: plotting.plot_plan_profile(
             terrain, ctrl, cs, title=f"{title}: best path, seed {seed}", units=units,
-            zones=zones),
+            zones=zones, stations=stations),
         "convergence.png": convergence,
     }
     written, failed = [], []
@@ -1062,6 +1118,18 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         if not (math.isfinite(buffer) and buffer >= 0):
             raise CLIError(f"--zone-buffer must be a finite number >= 0, got {buffer}")
         cs = cs.replace(extra_terms=cs.extra_terms + (no_fly(zones, buffer=buffer),))
+    stations = _read_stations(plan, setup, terrain)
+    if stations:
+        from jaxpath.costs.sight import sight
+
+        if not (math.isfinite(plan["sight_weight"]) and plan["sight_weight"] >= 0):
+            raise CLIError(f"--sight-weight must be a finite number >= 0, got "
+                           f"{plan['sight_weight']}")
+        cs = cs.replace(extra_terms=cs.extra_terms + (sight(
+            # Half of d_min: room for the ray march and the curve between samples, and
+            # still below an endpoint flown at d_min (its ray must reach it).
+            stations, terrain, weight=plan["sight_weight"], buffer=cs.d_min / 2,
+            constraint=plan["sight"] == "hard"),))
     cs = cs.replace(extra_terms=cs.extra_terms + _limit_terms(plan))
     gs = GASettings(**values["ga"])
     gs.check(cs)
@@ -1079,8 +1147,11 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                 if plan[k] is not None}),
             "source": list(source), "destination": list(destination),
             "altitude": altitude, "mode": plan["mode"], "seeds": plan["seeds"],
-            **({k: plan[k] for k in ("zones", "zone_buffer", "min_turn_radius", "max_climb",
-                                     "max_deviation") if plan[k] is not None}),
+            **({k: plan[k] for k in ("zones", "zone_buffer", "station", "stations",
+                                     "min_turn_radius", "max_climb", "max_deviation")
+                if plan[k] is not None}),
+            **({"sight": plan["sight"], "sight_weight": plan["sight_weight"]}
+               if plan["station"] or plan["stations"] else {}),
             **({"export": exports, "export_altitude": plan["export_altitude"]}
                if exports else {}),
             "first_seed": plan["first_seed"],
@@ -1132,7 +1203,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                                f"{best}, seed {int(result.seeds[best])}\n"
                                + to_toml(effective)))
     plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title,
-                                  units="m" if georef is not None else "", zones=zones)
+                                  units="m" if georef is not None else "", zones=zones,
+                                  stations=stations)
     written += plots
     export_note = None
     if exports and not result.safe[best]:

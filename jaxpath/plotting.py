@@ -342,6 +342,7 @@ def plot_plan_profile(
     title: str | None = None,
     units: str = "",
     zones: Sequence = (),
+    stations: Sequence = (),
 ) -> Figure:
     """Plan view and altitude profile of one path.
 
@@ -361,6 +362,9 @@ def plot_plan_profile(
       title: figure title.
       units: the length unit for the axis labels (e.g. ``"m"``; default none).
       zones: no-fly zones (:mod:`jaxpath.zones`) to draw on the plan view.
+      stations: ground stations (:mod:`jaxpath.stations`): drawn on the plan view with the
+        stretches of the curve out of their sight (exact ray checks), which the profile
+        marks too.
 
     Returns:
       The Figure.
@@ -393,6 +397,18 @@ def plot_plan_profile(
     ax_plan.set_xlabel(_unit("x (east", units))
     ax_plan.set_ylabel(_unit("y (north", units))
     ax_plan.set_title("plan view")
+    hidden = np.zeros(len(dense), bool)
+    if stations:
+        from jaxpath.stations import covered, pack
+
+        hidden = ~covered(pack(stations, terrain), terrain, dense)
+        pos = np.asarray([st.position for st in stations], np.float64)
+        ax_plan.plot(pos[:, 0], pos[:, 1], ls="none", marker="^", ms=9, mfc="#1f1fbf",
+                     mec="white", zorder=6, label=f"ground station{'s' * (len(stations) > 1)}")
+        if hidden.any():
+            ax_plan.plot(dense[:, 0], np.where(hidden, dense[:, 1], np.nan), color="#ff7f0e",
+                         lw=3.5, zorder=5,
+                         label=f"out of sight ({100 * hidden.mean():.1f}% of the curve)")
     handles, _ = ax_plan.get_legend_handles_labels()
     ax_plan.legend(handles=handles + _draw_zones(ax_plan, zones), loc="lower right",
                    fontsize=7, framealpha=0.85)
@@ -412,6 +428,9 @@ def plot_plan_profile(
     if outside.any():
         ax_prof.plot(s, np.where(outside, dense[:, 2], np.nan), color="red", lw=3.5,
                      label=f"out of the band ({100 * outside.mean():.1f}% of the curve)")
+    if hidden.any():
+        ax_prof.plot(s, np.where(hidden, dense[:, 2], np.nan), color="#ff7f0e", lw=3.0,
+                     label=f"out of the stations' sight ({100 * hidden.mean():.1f}%)")
     cs_s, cs_z, cs_g = s[::k], dense[::k, 2], ground[::k]
     clear = cs_z - cs_g
     out = (clear < d_min) | (clear > d_max)

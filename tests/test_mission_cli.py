@@ -168,3 +168,33 @@ def test_latitude_out_of_range_and_endpoint_in_a_zone(mission, tmp_path, capsys)
     assert cli.main(["plan", "--terrain", str(mission["dem"]), "--from", str(lat), str(lon),
                      "--zones", str(mission["zones"]), "--out", str(tmp_path / "b")]) == 2
     assert "the source lies inside the no-fly zone 'tower'" in capsys.readouterr().err
+
+
+def test_a_station_keeps_the_plan_in_sight(tmp_path):
+    """A 15 m hill hides most of the straight line from a station on its far side."""
+    yy, xx = np.mgrid[0:48, 0:48].astype(np.float64)
+    hill = 15.0 * np.exp(-((xx - 24.0) ** 2 + (yy - 16.0) ** 2) / 32.0)
+    dem = tmp_path / "hill.npy"
+    np.save(dem, hill)
+    out = tmp_path / "out"
+    rc, stdout, stderr = _main([
+        "plan", "--terrain", dem, "--spacing", 1, "--source", 4, 30, 3,
+        "--destination", 44, 30, 3, "--d-min", 2, "--d-max", 40, "--margin", 0.5,
+        "--samples", 64, "--max-points", 10, "--station", 24, 2, 2,
+        "--population", 64, "--generations", 150, "--offspring-pairs", 8, "--seeds", 2,
+        "--no-progress", "--out", out])
+    assert rc == 0, stdout + stderr
+    meta = json.loads((out / "result.json").read_text())
+    assert "sight" in meta["constraint_names"]
+    assert all(r["dense_satisfied"]["sight"] for r in meta["runs"] if r["safe"])
+    # Every dense sample of the written curve in sight: a NumPy march of each ray.
+    curve = np.loadtxt(out / "curve.csv", delimiter=",", skiprows=1)[:, 1:4]
+    antenna = np.array([24.0, 2.0, 2.0])  # the ground there is ~0 (the hill is far)
+    t = np.linspace(0.0, 1.0, 400)[:, None, None]
+    ray = antenna + t * (curve[::10] - antenna)  # (400, M, 3)
+    ix, iy = ray[..., 0], ray[..., 1]
+    i0, j0 = np.clip(np.floor(ix).astype(int), 0, 46), np.clip(np.floor(iy).astype(int), 0, 46)
+    tx, ty = ix - i0, iy - j0
+    ground = ((hill[j0, i0] * (1 - tx) + hill[j0, i0 + 1] * tx) * (1 - ty)
+              + (hill[j0 + 1, i0] * (1 - tx) + hill[j0 + 1, i0 + 1] * tx) * ty)
+    assert (ray[..., 2] >= ground - 1e-6).all()

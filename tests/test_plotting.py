@@ -224,3 +224,19 @@ def test_3d_view_crops_to_the_path():
     x0, x1 = ax.get_xlim()
     assert 0.0 <= x0 <= 4.0 and 10.0 <= x1 < 20.0  # not the whole 0..32 grid
     assert re.fullmatch(r"z \(altitude, m; vertical x[0-9.]+\)", ax.get_zlabel())
+
+
+def test_stations_and_out_of_sight_stretches_are_drawn():
+    from jaxpath.stations import Station
+
+    wall = np.zeros((33, 33), np.float32)
+    wall[:, 14:17] = 40.0  # a wall west of x = 14 .. 16 hides the east from a west station
+    t = jaxpath.Terrain.from_array(wall)
+    path = np.array([[2.0, 4.0, 45.0], [10.0, 12.0, 50.0], [22.0, 20.0, 50.0],
+                     [30.0, 28.0, 3.0]])
+    fig = plotting.plot_plan_profile(t, path, COST, stations=[Station((2.0, 30.0), 2.0)])
+    plan, prof = fig.axes[0], fig.axes[1]
+    texts = _legend_texts(plan)
+    assert "ground station" in texts
+    assert any(x.startswith("out of sight (") for x in texts)  # the low end behind the wall
+    assert any(x.startswith("out of the stations' sight (") for x in _legend_texts(prof))

@@ -99,7 +99,9 @@ def ray_depth(stations: StationArrays, terrain: Terrain, x: jax.Array, y: jax.Ar
         ground = height_at(terrain, a[:, 0] + t * dx, a[:, 1] + t * dy)
         return jnp.maximum(deepest, ground - (a[:, 2] + t * drop))
 
-    deepest = jax.lax.fori_loop(1, steps + 1, march, jnp.zeros(dx.shape, jnp.float32))
+    # The carry starts from the inputs (not a constant), so under shard_map it varies over
+    # the runs as the points do.
+    deepest = jax.lax.fori_loop(1, steps + 1, march, jnp.zeros_like(dx, jnp.float32))
     reach = jnp.asarray(stations.max_range, jnp.float32)
     excess = jnp.maximum(0.0, jnp.sqrt(dx * dx + dy * dy + dz * dz) - reach)  # 0 for inf
     each = jnp.where(stations.live, deepest + excess, jnp.inf)
