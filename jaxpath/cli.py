@@ -966,7 +966,7 @@ def _write_csv(path: Path, header: Sequence[str], rows) -> Path:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for r in rows:
-        w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
+        w.writerow([f"{v:.12g}" if isinstance(v, float) else v for v in r])  # 1e-8 deg, 1e-6 m
     data = buf.getvalue().encode()
     return write_atomic(path, lambda f: f.write(data))
 
@@ -1186,17 +1186,23 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     path_tab = np.column_stack([ctrl.astype(np.float64),
                                 np.asarray(terrain.height(ctrl[:, 0], ctrl[:, 1]), np.float64)])
     path_tab = np.column_stack([path_tab, path_tab[:, 2] - path_tab[:, 3]])
-    written = [js, npz]
-    written.append(_write_csv(out / "path.csv", ["index", "x", "y", "z", "ground", "clearance"],
-                              ([i, *map(float, row)] for i, row in enumerate(path_tab))))
     curve = _curve_table(terrain, result.best_points[best], int(result.best_counts[best]), cs,
                          result.dense_samples)
-    header = ["u", "x", "y", "z", "ground", "clearance", "distance"]
+    length = "m" if georef is not None else "terrain units"
+    height = "m above mean sea level" if georef is not None else "terrain units"
+    columns = [f"x [{length}]", f"y [{length}]", f"z [{height}]", f"ground [{height}]",
+               f"clearance [{length}]"]
+    path_head, curve_head = ["index", *columns], ["u", *columns, f"distance [{length}]"]
     if georef is not None:  # the frame's metres on the Earth as well
-        lon, lat = georef.to_lonlat(curve[:, 1], curve[:, 2])
-        curve = np.column_stack([curve, lat, lon])
-        header += ["lat", "lon"]
-    written.append(_write_csv(out / "curve.csv", header,
+        path_tab = np.column_stack([path_tab, *georef.to_lonlat(path_tab[:, 0],
+                                                                path_tab[:, 1])[::-1]])
+        curve = np.column_stack([curve, *georef.to_lonlat(curve[:, 1], curve[:, 2])[::-1]])
+        path_head += ["lat [deg]", "lon [deg]"]
+        curve_head += ["lat [deg]", "lon [deg]"]
+    written = [js, npz]
+    written.append(_write_csv(out / "path.csv", path_head,
+                              ([i, *map(float, row)] for i, row in enumerate(path_tab))))
+    written.append(_write_csv(out / "curve.csv", curve_head,
                               (map(float, row) for row in curve)))
     written.append(_write_text(out / "plan.toml",
                                f"# jaxpath plan: {setup.description}\n# best run: index "

@@ -94,12 +94,14 @@ def _check_outputs(out: Path, terrain: jaxpath.Terrain) -> jaxpath.Result:
 
     best = cli.best_run(r)
     header, ctrl = _read_csv(out / "path.csv")
-    assert header == ["index", "x", "y", "z", "ground", "clearance"]
+    u = "[terrain units]"
+    assert header == ["index", *(f"{c} {u}" for c in ("x", "y", "z", "ground", "clearance"))]
     np.testing.assert_allclose(ctrl[:, 1:4], r.path(best), rtol=1e-5, atol=1e-3)
     np.testing.assert_allclose(ctrl[:, 5], ctrl[:, 3] - ctrl[:, 4], atol=1e-3)
 
     header, curve = _read_csv(out / "curve.csv")
-    assert header == ["u", "x", "y", "z", "ground", "clearance", "distance"]
+    assert header == ["u", *(f"{c} {u}" for c in ("x", "y", "z", "ground", "clearance",
+                                                  "distance"))]
     assert curve.shape == (r.dense_samples, 7)
     steps = np.linalg.norm(np.diff(curve[:, 1:4], axis=0), axis=1)
     np.testing.assert_allclose(curve[1:, 6], np.cumsum(steps), rtol=1e-4, atol=1e-3)

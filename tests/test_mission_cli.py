@@ -137,9 +137,14 @@ def test_the_plan_file_carries_the_zone_as_its_geofence(mission):
     assert line["type"] == "LineString" and len(line["coordinates"][0]) == 3
 
 
-def test_curve_csv_has_lat_lon(mission):
+def test_csvs_say_their_units_and_have_lat_lon(mission):
     head = (mission["out"] / "curve.csv").read_text().splitlines()[0].split(",")
-    assert head[-2:] == ["lat", "lon"]
+    assert head == ["u", "x [m]", "y [m]", "z [m above mean sea level]",
+                    "ground [m above mean sea level]", "clearance [m]", "distance [m]",
+                    "lat [deg]", "lon [deg]"]
+    rows = np.loadtxt(mission["out"] / "path.csv", delimiter=",", skiprows=1)
+    east, north = _utm(rows[:, -1], rows[:, -2])  # lon, lat of the control points
+    np.testing.assert_allclose(east - (E0 + 0.5 * CELL), rows[:, 1], atol=1e-3)
 
 
 @pytest.mark.parametrize(("extra", "needle"), [
