@@ -1,0 +1,115 @@
+"""A mission on a real DEM with no-fly zones and flight limits, checked independently
+(scipy's B-spline derivatives and grid interpolation, plain NumPy distances), and the frame
+of one DEM in two coordinate systems."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline, RegularGridInterpolator
+
+import jaxpath
+from jaxpath import presets, spline
+from jaxpath.costs.limits import Climb, TurnRadius
+from jaxpath.costs.zones import no_fly
+from jaxpath.terrain import read
+from jaxpath.zones import Cylinder
+
+RADIUS, CLIMB, D_MIN, D_MAX = 200.0, 20.0, 30.0, 250.0
+
+
+@pytest.fixture(scope="module")
+def jacksboro():
+    from matplotlib.cbook import get_sample_data
+
+    return read(get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
+
+
+def test_two_zones_and_flight_limits_on_a_real_dem(jacksboro):
+    terrain, georef = jacksboro
+    x0, y0 = georef.from_lonlat(-84.38, 36.48)
+    x1, y1 = georef.from_lonlat(-84.32, 36.52)  # 7 km north-east, across ridges
+    src = (float(x0), float(y0), float(terrain.height(x0, y0)) + 80.0)
+    dst = (float(x1), float(y1), float(terrain.height(x1, y1)) + 80.0)
+    a, b = np.array(src[:2]), np.array(dst[:2])
+    zones = [Cylinder(tuple(a + f * (b - a)), 500.0) for f in (0.35, 0.65)]  # on the line
+    cs = presets.fit_to_mission(presets.SAFE_COST.replace(d_min=D_MIN, d_max=D_MAX),
+                                terrain, src, dst)
+    cs = cs.replace(extra_terms=(no_fly(zones, buffer=cs.margin),
+                                 TurnRadius(min_radius=RADIUS), Climb(max_climb_deg=CLIMB)))
+    r = jaxpath.run(terrain, src, dst, cs,
+                    presets.SAFE_GA.replace(generations=300, population=100), seeds=range(2))
+    assert r.safe.any(), (r.safe, r.dense_feasible)
+
+    h = np.asarray(terrain.heights, np.float64)
+    ny, nx = h.shape
+    (ox, oy), (dx, dy) = np.asarray(terrain.origin, np.float64), np.asarray(terrain.spacing,
+                                                                            np.float64)
+    ground = RegularGridInterpolator((oy + dy * np.arange(ny), ox + dx * np.arange(nx)), h)
+    u = np.linspace(0.0, 1.0, 20_001)
+    for i in np.flatnonzero(r.safe):
+        n = int(r.best_counts[i])
+        curve = BSpline(spline.knots(n), np.asarray(r.best_points[i, :n], np.float64), 3)
+        c, d1, d2 = curve(u), curve.derivative(1)(u), curve.derivative(2)(u)
+        # In the band over the whole curve.
+        clearance = c[:, 2] - ground(np.column_stack([c[:, 1], c[:, 0]]))
+        assert clearance.min() >= D_MIN - 0.5 and clearance.max() <= D_MAX + 0.5
+        # Clear of both zones (they reach from the ground to the sky).
+        for z in zones:
+            assert np.hypot(c[:, 0] - z.centre[0], c[:, 1] - z.centre[1]).min() > z.radius
+        # Turn radius and climb angle from scipy's derivatives.
+        kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3
+        assert 1.0 / kappa.max() >= RADIUS * (1 - 1e-3)
+        gamma = np.degrees(np.arctan2(d1[:, 2], np.hypot(d1[:, 0], d1[:, 1])))
+        assert np.abs(gamma).max() <= CLIMB + 1e-3
+        straight = math.dist(src, dst)
+        length = np.linalg.norm(np.diff(c, axis=0), axis=1).sum()
+        print(f"run {i}: {length:.0f} m against {straight:.0f} m straight, clearance "
+              f"{clearance.min():.1f}..{clearance.max():.1f} m, tightest turn "
+              f"{1 / kappa.max():.0f} m, steepest {np.abs(gamma).max():.1f} deg")
+
+
+def test_a_utm_dem_and_the_same_dem_in_lon_lat_give_the_same_mission(tmp_path):
+    import rasterio
+    from rasterio.transform import from_origin
+    from rasterio.warp import Resampling, calculate_default_transform, reproject
+
+    # A smooth 30 m UTM DEM, and the same warped to WGS 84 longitude/latitude.
+    ny = nx = 120
+    rr, cc = np.mgrid[0:ny, 0:nx].astype(np.float64)
+    heights = (400 + 120 * np.sin(cc / 17.0) * np.cos(rr / 23.0)).astype(np.float32)
+    utm = tmp_path / "utm.tif"
+    with rasterio.open(utm, "w", driver="GTiff", height=ny, width=nx, count=1,
+                       dtype="float32", crs="EPSG:32617",
+                       transform=from_origin(740_000.0, 4_040_000.0, 30.0, 30.0)) as f:
+        f.write(heights, 1)
+    geo = tmp_path / "geo.tif"
+    with rasterio.open(utm) as src:
+        tf, w, hh = calculate_default_transform(src.crs, "EPSG:4326", nx, ny, *src.bounds)
+        out = np.zeros((hh, w), np.float32)
+        reproject(heights, out, src_transform=src.transform, src_crs=src.crs,
+                  dst_transform=tf, dst_crs="EPSG:4326", resampling=Resampling.bilinear,
+                  dst_nodata=np.nan)
+        with rasterio.open(geo, "w", driver="GTiff", height=hh, width=w, count=1,
+                           dtype="float32", crs="EPSG:4326", transform=tf,
+                           nodata=np.nan) as f:
+            f.write(out, 1)
+    a, b = read(utm), read(geo)
+    assert b.georef.name == "WGS 84 (EPSG:4326)"
+    # Two endpoints well inside both grids, in lon/lat.
+    lon, lat = a.georef.to_lonlat(np.array([600.0, 3000.0]), np.array([700.0, 2800.0]))
+    pa = np.column_stack(a.georef.from_lonlat(lon, lat))
+    pb = np.column_stack(b.georef.from_lonlat(lon, lat))
+    # Round trips in each frame: lon/lat -> local -> lon/lat within 1e-9 degrees.
+    for dem, p in ((a, pa), (b, pb)):
+        np.testing.assert_allclose(dem.georef.to_lonlat(p[:, 0], p[:, 1]), (lon, lat),
+                                   atol=1e-9)
+    # The same mission within a cell: its length, and the ground under each endpoint.
+    cell = 30.0
+    assert abs(math.dist(*pa) - math.dist(*pb)) < cell
+    slope = float(np.abs(np.gradient(heights.astype(np.float64), cell)).max())
+    ga = a.terrain.height(pa[:, 0], pa[:, 1])
+    gb = b.terrain.height(pb[:, 0], pb[:, 1])
+    np.testing.assert_allclose(ga, gb, atol=slope * cell)
