@@ -1021,7 +1021,7 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
             band=(cs.d_min, cs.d_max), units=units, crop=True),
         "profile.png": lambda: plotting.plot_plan_profile(
             terrain, ctrl, cs, title=f"{title}: best path, seed {seed}", units=units,
-            zones=zones, stations=stations),
+            zones=zones, stations=stations, crop=True),
         "convergence.png": convergence,
     }
     written, failed = [], []

@@ -181,15 +181,21 @@ def _unit(label: str, units: str) -> str:
     return f"{label}, {units})" if units else f"{label})"
 
 
-def _crop(gx: np.ndarray, gy: np.ndarray, h: np.ndarray, pts: np.ndarray):
-    """The grid around ``pts`` ``(M, 3)``: their bounding box grown by a fifth, >= 4 cells."""
+def _window(gx: np.ndarray, gy: np.ndarray, pts: np.ndarray) -> tuple[slice, slice]:
+    """Column and row slices of the grid around ``pts`` ``(M, >= 2)``: their bounding box
+    grown by a fifth, at least 4 cells."""
     def keep(g, lo, hi):
         pad = max(0.2 * (hi - lo), 4 * (g[1] - g[0] if g.size > 1 else 1.0))
         i = np.flatnonzero((g >= lo - pad) & (g <= hi + pad))
         return slice(max(i[0] - 1, 0), min(i[-1] + 2, g.size)) if i.size else slice(None)
 
-    sx = keep(gx, pts[:, 0].min(), pts[:, 0].max())
-    sy = keep(gy, pts[:, 1].min(), pts[:, 1].max())
+    return (keep(gx, pts[:, 0].min(), pts[:, 0].max()),
+            keep(gy, pts[:, 1].min(), pts[:, 1].max()))
+
+
+def _crop(gx: np.ndarray, gy: np.ndarray, h: np.ndarray, pts: np.ndarray):
+    """The grid around ``pts`` (:func:`_window`)."""
+    sx, sy = _window(gx, gy, pts)
     return gx[sx], gy[sy], h[sy, sx]
 
 
@@ -325,7 +331,8 @@ def plot_path_3d(
         ax.set_title(title)
     fig.colorbar(
         ScalarMappable(Normalize(zmin, max(float(h.max()), zmin + 1e-6)), TERRAIN_CMAP),
-        ax=ax, shrink=0.55, pad=0.02, label="ground height",
+        ax=ax, shrink=0.55, pad=0.02,
+        label=f"ground height ({units})" if units else "ground height",
     )
     return fig
 
@@ -343,6 +350,7 @@ def plot_plan_profile(
     units: str = "",
     zones: Sequence = (),
     stations: Sequence = (),
+    crop: bool = False,
 ) -> Figure:
     """Plan view and altitude profile of one path.
 
@@ -365,6 +373,9 @@ def plot_plan_profile(
       stations: ground stations (:mod:`jaxpath.stations`): drawn on the plan view with the
         stretches of the curve out of their sight (exact ray checks), which the profile
         marks too.
+      crop: zoom the plan view to the path (and the zones and stations) with a fifth of
+        its size around it, at least 4 cells, so that a short mission on a large DEM is
+        readable.
 
     Returns:
       The Figure.
@@ -391,8 +402,18 @@ def plot_plan_profile(
                  mfc="white", label=_count_label(ctrl))
     ax_plan.plot(*ctrl[0, :2], **_SOURCE_STYLE, label="source")
     ax_plan.plot(*ctrl[-1, :2], **_DEST_STYLE, label="destination")
-    ax_plan.set_xlim(extent[0], extent[1])
-    ax_plan.set_ylim(extent[2], extent[3])
+    if crop:
+        pts = [dense[:, :2]] + [np.asarray([st.position]) for st in stations]
+        for z in zones:
+            r = getattr(z, "radius", 0.0)
+            v = np.asarray([z.centre]) if hasattr(z, "radius") else np.asarray(z.vertices)
+            pts.append(np.vstack([v - r, v + r]))
+        sx, sy = _window(gx, gy, np.vstack(pts))
+        ax_plan.set_xlim(gx[sx][0] - dx / 2, gx[sx][-1] + dx / 2)
+        ax_plan.set_ylim(gy[sy][0] - dy / 2, gy[sy][-1] + dy / 2)
+    else:
+        ax_plan.set_xlim(extent[0], extent[1])
+        ax_plan.set_ylim(extent[2], extent[3])
     ax_plan.set_aspect("equal")
     ax_plan.set_xlabel(_unit("x (east", units))
     ax_plan.set_ylabel(_unit("y (north", units))
@@ -410,10 +431,12 @@ def plot_plan_profile(
                          lw=3.5, zorder=5,
                          label=f"out of sight ({100 * hidden.mean():.1f}% of the curve)")
     handles, _ = ax_plan.get_legend_handles_labels()
-    ax_plan.legend(handles=handles + _draw_zones(ax_plan, zones), loc="lower right",
-                   fontsize=7, framealpha=0.85)
+    # "best": where the legend covers the fewest lines and markers (not the endpoints).
+    ax_plan.legend(handles=handles + _draw_zones(ax_plan, zones), loc="best", fontsize=7,
+                   framealpha=0.85)
     fig.colorbar(ScalarMappable(Normalize(float(h.min()), max(float(h.max()), 1e-6)),
-                                TERRAIN_CMAP), ax=ax_plan, shrink=0.8, label="ground height")
+                                TERRAIN_CMAP), ax=ax_plan, shrink=0.8,
+                 label=f"ground height ({units})" if units else "ground height")
 
     seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
     s = np.r_[0.0, np.cumsum(seg)]

@@ -240,3 +240,10 @@ def test_stations_and_out_of_sight_stretches_are_drawn():
     assert "ground station" in texts
     assert any(x.startswith("out of sight (") for x in texts)  # the low end behind the wall
     assert any(x.startswith("out of the stations' sight (") for x in _legend_texts(prof))
+
+
+def test_plan_view_crops_to_the_mission():
+    path = np.array([[2.0, 2.0, 50.0], [4.0, 3.0, 55.0], [6.0, 5.0, 55.0], [8.0, 6.0, 50.0]])
+    fig = plotting.plot_plan_profile(TERRAIN, path, COST, crop=True)
+    x0, x1 = fig.axes[0].get_xlim()
+    assert x0 <= 2.0 and 8.0 <= x1 < 20.0  # not the whole 0..32 grid
