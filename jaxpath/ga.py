@@ -322,13 +322,16 @@ def _uniforms(key: jax.Array, stream: jax.Array, n: int) -> jax.Array:
 
 def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
          strategy: jax.Array | int, n_init: jax.Array | int,
-         threshold: jax.Array | int) -> GAState:
+         threshold: jax.Array | int,
+         initial: tuple[jax.Array, jax.Array] | None = None) -> GAState:
     """The initial population (traceable): ``n_init`` control points per path, interior
     x and y uniform over the terrain, z uniform in the band; padding repeats the
     destination.
 
     ``key``: a ``jax.random.PRNGKey``; ``strategy``, ``n_init`` and ``threshold`` may be
-    traced.
+    traced. ``initial``: optional given paths ``(points (K, n_max, 3), counts (K,))``,
+    ``K <= population``, that take the first K places (e.g. a lawn-mower sweep; see
+    ``planner.check_inputs``); default none.
     """
     del params  # the initial population uses no rate
     cc, gc = cfg.cost, cfg.ga
@@ -343,6 +346,10 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
     k = jnp.arange(n_max)[None, :, None]
     pts = jnp.where(k == 0, mission.source, jnp.where(k >= n - 1, mission.destination, pts))
     counts = jnp.full((p,), n, jnp.int32)
+    if initial is not None:
+        given, given_counts = initial
+        pts = pts.at[:given.shape[0]].set(given)
+        counts = counts.at[:given.shape[0]].set(given_counts)
     ev = _score(problem, pts, counts, cc)
     cost, rank = _cost(problem, ev.raw, ev.scaled, cc, gc)
     return GAState(points=pts, counts=counts, raw=ev.raw, scaled=ev.scaled,

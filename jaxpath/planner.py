@@ -205,13 +205,44 @@ class Inputs:
     strategies: np.ndarray
     cost_settings: CostSettings
     ga_settings: GASettings
+    initial: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def _pack_initial(paths, src: np.ndarray, dst: np.ndarray, cs: CostSettings,
+                  gs: GASettings) -> tuple[np.ndarray, np.ndarray]:
+    """Given initial paths (each ``(n_i, 3)`` control points from the source to the
+    destination) padded like the GA's: ``(points (K, max_points, 3) float32, counts (K,))``."""
+    paths = [np.asarray(p, np.float64) for p in paths]
+    if not 1 <= len(paths) <= gs.population:
+        raise ValueError(f"initial_paths: give 1 to population={gs.population} paths, got "
+                         f"{len(paths)}")
+    pts = np.repeat(np.repeat(dst[None, None].astype(np.float32), cs.max_points, 1),
+                    len(paths), 0)
+    for i, p in enumerate(paths):
+        if p.ndim != 2 or p.shape[1] != 3 or not cs.min_points <= len(p) <= cs.max_points:
+            raise ValueError(f"initial_paths[{i}] has shape {p.shape}: needs (n, 3) with n in "
+                             f"[min_points={cs.min_points}, max_points={cs.max_points}]")
+        if not np.isfinite(p).all():
+            raise ValueError(f"initial_paths[{i}] is not finite")
+        for name, end, want in (("source", p[0], src), ("destination", p[-1], dst)):
+            if not np.allclose(end, want, rtol=1e-6, atol=1e-4):
+                raise ValueError(f"initial_paths[{i}] must start at the source and end at the "
+                                 f"destination: its {name} end is {end.tolist()}, not "
+                                 f"{want.tolist()}")
+        pts[i, :len(p)] = p
+        pts[i, 0], pts[i, len(p) - 1] = src, dst
+    return pts, np.array([len(p) for p in paths], np.int32)
 
 
 def check_inputs(terrain: Terrain, source, destination, cost_settings: CostSettings,
                  ga_settings: GASettings, seeds, strategies=None, *,
-                 stacklevel: int = 3) -> Inputs:
+                 stacklevel: int = 3, initial_paths=None) -> Inputs:
     """Validate a run's inputs on the host, before any compiled work (a ``ValueError``
-    naming the bad value; a warning where an endpoint lies outside the band)."""
+    naming the bad value; a warning where an endpoint lies outside the band).
+
+    ``initial_paths``: optional paths placed first in every run's initial population, each
+    ``(n, 3)`` control points (``min_points <= n <= max_points``) from the source to the
+    destination, e.g. :func:`jaxpath.sweep.lawnmower`'s waypoints; default none."""
     if not isinstance(terrain, Terrain):
         raise ValueError(f"terrain must be a jaxpath.Terrain, got {type(terrain).__name__}")
     if not isinstance(cost_settings, CostSettings):
@@ -231,8 +262,9 @@ def check_inputs(terrain: Terrain, source, destination, cost_settings: CostSetti
         raise ValueError(f"source={tuple(src.tolist())} and destination coincide: there is "
                          "no path to plan")
     _warn_if_outside_band(terrain, src, dst, cs, stacklevel=stacklevel + 1)
+    initial = None if initial_paths is None else _pack_initial(initial_paths, src, dst, cs, gs)
     return Inputs(terrain=terrain, mission=cs.mission(src, dst), seeds=seeds,
-                  strategies=strat, cost_settings=cs, ga_settings=gs)
+                  strategies=strat, cost_settings=cs, ga_settings=gs, initial=initial)
 
 
 def _batched(f, batching: Batching, args):
@@ -245,11 +277,11 @@ def _batched(f, batching: Batching, args):
     return jax.lax.map(lambda a: f(*a), args)
 
 
-def _init_runs(keys, problem: Problem, strategies, n_init, threshold, params, *, cfg,
-               batched_terrain: bool, batching: Batching):
+def _init_runs(keys, problem: Problem, strategies, n_init, threshold, params, initial=None,
+               *, cfg, batched_terrain: bool, batching: Batching):
     def one(key, terrain, strategy):
         return ga.init(key, dataclasses.replace(problem, terrain=terrain), cfg, params,
-                       strategy, n_init, threshold)
+                       strategy, n_init, threshold, initial)
 
     if batched_terrain:
         return _batched(one, batching, (keys, problem.terrain, strategies))
@@ -286,14 +318,15 @@ def _problem_spec(problem: Problem, batched_terrain: bool):
                    terms=jax.tree.map(lambda _: P(), problem.terms))
 
 
-def _init_sharded_runs(keys, problem, strategies, n_init, threshold, params, *, cfg,
-                       batched_terrain, batching, mesh):
+def _init_sharded_runs(keys, problem, strategies, n_init, threshold, params, initial=None, *,
+                       cfg, batched_terrain, batching, mesh):
     f = functools.partial(_init_runs, cfg=cfg, batched_terrain=batched_terrain,
                           batching=batching)
     return _shard_map(f, mesh=mesh,
                       in_specs=(P(RUNS), _problem_spec(problem, batched_terrain), P(RUNS),
-                                P(), P(), P()),
-                      out_specs=P(RUNS))(keys, problem, strategies, n_init, threshold, params)
+                                P(), P(), P(), P()),
+                      out_specs=P(RUNS))(keys, problem, strategies, n_init, threshold, params,
+                                         initial)
 
 
 def _scan_sharded_runs(state, problem, params, *, cfg, length, batched_terrain, batching,
@@ -373,6 +406,7 @@ def run(
     resume: str | Path | None = None,
     devices: int | Sequence[jax.Device] | None = None,
     batching: Batching | None = None,
+    initial_paths: Sequence[np.ndarray] | None = None,
 ) -> Result:
     """Run the GA for a batch of seeds as one compiled program.
 
@@ -397,6 +431,10 @@ def run(
       batching: ``"map"`` (``lax.map``: run i alone is bit-identical to run i in a batch)
         or ``"vmap"`` (vectorised runs, equal within float rounding); default
         :func:`default_batching` (map on the CPU, vmap on GPUs and TPUs).
+      initial_paths: paths placed first in every run's initial population (each ``(n, 3)``
+        control points from the source to the destination, ``min_points <= n <=
+        max_points``; e.g. :func:`jaxpath.sweep.lawnmower`'s waypoints); default none, the
+        population drawn at random. Ignored when resuming.
 
     Returns:
       :class:`~jaxpath.result.Result`.
@@ -408,7 +446,7 @@ def run(
     """
     t0 = time.perf_counter()
     inputs = check_inputs(terrain, source, destination, cost_settings, ga_settings, seeds,
-                          strategies)
+                          strategies, initial_paths=initial_paths)
     evo = evolve(inputs, chunk=chunk, progress=progress, checkpoint=checkpoint,
                  resume=resume, devices=devices, batching=batching)
     return result_of(evo, t0)
@@ -470,7 +508,8 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
     else:
         keys = place(_seed_keys(pad_runs(seeds, size)))
         args = (keys, problem, place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
-                on_device(jnp.int32(gs.effective_threshold())), params)
+                on_device(jnp.int32(gs.effective_threshold())), params,
+                None if inputs.initial is None else on_device(inputs.initial))
         # The first scan compiles in a thread while the initial population's program compiles
         # here (jit's cache then holds it): a cold 4-run plan 4.9 -> 3.8 s on 2 cores.
         spec = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type,
