@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from compiles import count_compiles
 from scipy.interpolate import RegularGridInterpolator
+from utm import UTM
 
 import jaxpath
 from jaxpath import presets
@@ -432,28 +433,9 @@ def test_geojson_in_the_local_frame(tmp_path):
     assert read_geojson(single) == [Station((1.0, 2.0), height=3.5)]
 
 
-class _UTM:
-    """A stand-in georeference: UTM zone 32N (pyproj) minus an origin, metres."""
-
-    def __init__(self, lon0: float, lat0: float):
-        import pyproj
-
-        self.to_utm = pyproj.Transformer.from_crs("EPSG:4326", "EPSG:32632", always_xy=True)
-        self.to_lonlat = pyproj.Transformer.from_crs("EPSG:32632", "EPSG:4326", always_xy=True)
-        self.origin = np.array(self.to_utm.transform(lon0, lat0))
-
-    def from_lonlat(self, lon, lat):
-        x, y = self.to_utm.transform(np.asarray(lon), np.asarray(lat))
-        return np.asarray(x) - self.origin[0], np.asarray(y) - self.origin[1]
-
-    def lonlat(self, x, y):
-        return self.to_lonlat.transform(np.asarray(x) + self.origin[0],
-                                        np.asarray(y) + self.origin[1])
-
-
 def test_geojson_lonlat_through_a_georeference(tmp_path):
     pytest.importorskip("pyproj")
-    geo = _UTM(9.0, 45.0)
+    geo = UTM(9.0, 45.0)
     local = [(150.0, 80.0), (-900.0, 1200.0)]
     lonlat = [tuple(float(v) for v in geo.lonlat(x, y)) for x, y in local]
     path = _write(tmp_path, _features(_point(lonlat[0], height=4.0, range=1500.0),
