@@ -488,6 +488,11 @@ def _plan_options() -> list[_Option]:
                 "steepest climb and descent angle, degrees in (0, 90): a hard constraint "
                 "on the curve's flight-path angle at every sample (default none; "
                 "jaxpath.costs.limits.Climb)", {"metavar": "DEG"}),
+        _Option("seed_path", ("--seed-path",), _boolean,
+                "put a terrain-following path along the straight line into every run's "
+                "initial population (jaxpath.presets.terrain_following; default on in the "
+                "safe mode on terrain files; --no-seed-path turns it off)",
+                {"action": argparse.BooleanOptionalAction}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
                 "kept (default 4)", {"metavar": "N"}),
@@ -525,7 +530,7 @@ _PLAN_DEFAULTS: dict[str, Any] = {
     "altitude": None, "mode": "safe", "zones": None, "zone_buffer": None,
     "station": None, "stations": None, "sight": "hard", "sight_weight": 1.0,
     "min_turn_radius": None, "max_climb": None,
-    "seeds": 4, "first_seed": 0, "chunk": None,
+    "seed_path": None, "seeds": 4, "first_seed": 0, "chunk": None,
     "out": "out/plan", "export": None, "export_altitude": "msl", "max_deviation": None,
     "progress": True,
 }
@@ -1042,7 +1047,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
 
     from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
-    from jaxpath.presets import fit_to_mission
+    from jaxpath.presets import fit_to_mission, terrain_following
 
     given = vars(ns)
     config = read_config(ns.config, fields) if ns.config else {"plan": {}, "cost": {},
@@ -1106,10 +1111,13 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         if f.dest in given:
             values[f.section][f.name] = f.parse(given[f.dest])
     cs = CostSettings(**values["cost"])
-    # Samples, capacity and margin follow the mission unless the user set them.
-    user_set = set(config["cost"]) | {f.name for f in fields
-                                      if f.section == "cost" and f.dest in given}
-    cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
+    # On a terrain file, samples, capacity and margin follow the mission unless the user
+    # set them (the paper's generated terrains keep their setups' numbers).
+    is_file = plan["terrain"] not in _GENERATED
+    if is_file:
+        user_set = set(config["cost"]) | {f.name for f in fields
+                                          if f.section == "cost" and f.dest in given}
+        cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
     zones = _read_zones(plan, setup, source, destination)
     if zones:
         from jaxpath.costs.zones import no_fly
@@ -1137,7 +1145,6 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     chunk = _choose_chunk(gs.generations, plan["chunk"], plan["progress"])
     out = Path(plan["out"])
 
-    is_file = plan["terrain"] not in ("hill", "midpoint")
     effective = {
         "plan": {
             "terrain": str(Path(plan["terrain"]).resolve()) if is_file else plan["terrain"],
@@ -1147,6 +1154,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                 if plan[k] is not None}),
             "source": list(source), "destination": list(destination),
             "altitude": altitude, "mode": plan["mode"], "seeds": plan["seeds"],
+            **({"seed_path": plan["seed_path"]} if plan["seed_path"] is not None else {}),
             **({k: plan[k] for k in ("zones", "zone_buffer", "station", "stations",
                                      "min_turn_radius", "max_climb", "max_deviation")
                 if plan[k] is not None}),
@@ -1176,8 +1184,14 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         print(f"planning on {setup.description}: {seeds.size} run(s) x {gs.generations} "
               f"generations, population {gs.population}, strategy {gs.strategy} "
               "(the first chunk includes compilation)", file=sys.stderr, flush=True)
+    seed_path = plan["seed_path"] if plan["seed_path"] is not None else (
+        is_file and plan["mode"] == "safe")
+    initial = None
+    if seed_path:  # with zones, one detour around them on either side
+        initial = [terrain_following(terrain, source, destination, cs, zones=zones, side=side)
+                   for side in ((1.0, -1.0) if zones else (1.0,))]
     result = jaxpath.run(terrain, source, destination, cs, gs, seeds=seeds,
-                         chunk=chunk, progress=plan["progress"])
+                         chunk=chunk, progress=plan["progress"], initial_paths=initial)
     best = best_run(result)
     ctrl = result.path(best)
 

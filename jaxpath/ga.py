@@ -115,6 +115,9 @@ class GASettings:
         (default, the paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's
         rule: a feasible path beats every infeasible one; infeasible paths compare by their
         weighted, bound-normalised constraint violation, feasible ones by cost).
+      polish_steps: gradient steps of the local polish of each run's best path after the
+        GA (:mod:`jaxpath.polish`; 0, the paper: none; static). A polished path replaces
+        the GA's only where it is safe and no longer.
 
     Example:
       >>> GASettings(population=50, generations=100).tournament
@@ -136,15 +139,19 @@ class GASettings:
     anneal_final: float = 0.1
     ranking: Literal["weighted", "feasible_first"] = "weighted"
     smooth_rate: float = 0.0
+    polish_steps: int = 0
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> ValueError:
             return ValueError(f"GASettings.{name}={getattr(self, name)!r}: {why}")
 
-        for name in ("population", "generations", "tournament", "n_init", "offspring_pairs"):
+        for name in ("population", "generations", "tournament", "n_init", "offspring_pairs",
+                     "polish_steps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int):
                 raise bad(name, "must be an integer")
+        if self.polish_steps < 0:
+            raise bad("polish_steps", "must be >= 0 (0: no polish)")
         if self.population < 2:
             raise bad("population", "must be >= 2")
         if self.tournament < 1:

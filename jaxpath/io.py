@@ -141,6 +141,7 @@ def save_result(result: Result, path: str | Path, *, georef=None) -> tuple[Path,
                       "other_constraints_certified": bool(cert.checks[i]),
                       "certified": bool(cert.certified[i])},
         "safe": bool(result.safe[i]),
+        "polished": bool(result.polished[i]),
     } for i in range(result.seeds.size)]
     _write_json(js, {
         "format": "jaxpath-result",
@@ -160,7 +161,7 @@ def save_result(result: Result, path: str | Path, *, georef=None) -> tuple[Path,
 
 
 _ARRAYS = ("best_points", "best_counts", "best_terms", "best_normalised", "best_cost",
-           "best_satisfied", "dense", "dense_satisfied", "seeds", "strategies")
+           "best_satisfied", "dense", "dense_satisfied", "seeds", "strategies", "polished")
 
 
 def _read_json(path: Path, kind: str) -> dict[str, Any]:

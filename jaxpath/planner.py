@@ -30,12 +30,12 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from jaxpath import ga, io
+from jaxpath import ga, io, polish
 from jaxpath.backend import COMPILER_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS
 from jaxpath.certify import certify, clearance_rates, sample_count
 from jaxpath.costs import CostSettings, check_population, evaluate_population
 from jaxpath.ga import Config, GASettings, GAState, Problem, Records
-from jaxpath.mission import Mission
+from jaxpath.mission import Mission, box
 from jaxpath.result import Result
 from jaxpath.terrain import Terrain
 
@@ -349,9 +349,9 @@ def _evaluate_runs(terrain, mission, terms, points, counts, *, config, batched_t
     if batched_terrain:
         ev = jax.vmap(lambda t, p, c: evaluate_population(t, mission, terms, p, c, config))(
             terrain, points[:, None], counts[:, None])
-        return ev.raw[:, 0], ev.satisfied[:, 0]
+        return ev.raw[:, 0], ev.satisfied[:, 0], ev.scaled[:, 0], ev.cost[:, 0]
     ev = evaluate_population(terrain, mission, terms, points, counts, config)
-    return ev.raw, ev.satisfied
+    return ev.raw, ev.satisfied, ev.scaled, ev.cost
 
 
 _evaluate_each = jax.jit(_evaluate_runs, static_argnames=("config", "batched_terrain"),
@@ -370,9 +370,9 @@ def dense_check(terrain: Terrain, points, counts, settings: CostSettings,
     samples = samples or dense_samples(points, counts, _first(terrain), settings.samples)
     dense = settings.replace(samples=samples, margin=0.0)
     check_population(points, counts, dense)
-    raw, sat = _evaluate_each(terrain, dense.mission(), dense.terms(), jnp.asarray(points),
-                              jnp.asarray(counts), config=dense.config(),
-                              batched_terrain=terrain.heights.ndim == 3)
+    raw, sat, _, _ = _evaluate_each(terrain, dense.mission(), dense.terms(), jnp.asarray(points),
+                                    jnp.asarray(counts), config=dense.config(),
+                                    batched_terrain=terrain.heights.ndim == 3)
     return np.asarray(raw, np.float64), np.asarray(sat), samples
 
 
@@ -604,31 +604,76 @@ def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarra
     return a
 
 
+def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_sat, n_dense,
+                 cert):
+    """Polish each run's best path (:func:`jaxpath.polish.polish`) and keep the polished
+    one where it is safe (certified, dense re-check passed) and either no longer or its
+    original not safe. Returns ``(kept (B,), points, counts, dense raw, dense satisfied,
+    certificate)`` of the polished paths (rows not kept are to be ignored)."""
+    cs, gs, terrain = inputs.cost_settings, inputs.ga_settings, inputs.terrain
+    lo, hi = jax.device_get(jax.vmap(box, in_axes=(0, None))(terrain, inputs.mission)
+                            if terrain.heights.ndim == 3 else box(terrain, inputs.mission))
+    z_limits = (float(np.max(np.asarray(lo)[..., 2])), float(np.min(np.asarray(hi)[..., 2])))
+    q, m = polish.polish(terrain, points, counts, d_min=cs.d_min, d_max=cs.d_max,
+                         steps=gs.polish_steps, neighbourhood=cs.neighbourhood,
+                         z_limits=z_limits)
+    q_cert = certify(terrain, q, m, d_min=cs.d_min, d_max=cs.d_max, samples=cert.samples,
+                     terms=cs.terms())
+    q_raw, q_sat, _ = dense_check(terrain, q, m, cs, samples=n_dense)
+    safe = q_cert.certified & q_sat.all(axis=1)
+    was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
+    shorter = polish.curve_length(q, m) <= polish.curve_length(points, counts) * (1 + 1e-6)
+    return safe & (shorter | ~was_safe), q, m, q_raw, q_sat, q_cert
+
+
 def result_of(evo: Evolution, t0: float | None = None) -> Result:
-    """Each run's best (dense-checked) path, as a :class:`~jaxpath.result.Result`;
-    ``t0``: the ``time.perf_counter()`` the run started at (for ``wall_s``)."""
+    """Each run's best (dense-checked, certified; polished where the settings ask) path, as
+    a :class:`~jaxpath.result.Result`; ``t0``: the ``time.perf_counter()`` the run started
+    at (for ``wall_s``)."""
     inputs, state = evo.inputs, evo.state
     cs = inputs.cost_settings
     b, dense, dense_sat, n_dense, cert = _pick_best(inputs.terrain, state, cs)
     rows = np.arange(inputs.seeds.size)
     terms = cs.terms()
-    scaled = state.scaled[rows, b]
+    points, counts = state.points[rows, b], state.counts[rows, b]
+    raw, satisfied = state.raw[rows, b], state.satisfied[rows, b]
+    scaled, cost = state.scaled[rows, b], state.cost[rows, b].astype(np.float64)
+    kept = np.zeros(rows.size, bool)
+    if inputs.ga_settings.polish_steps:
+        kept, q, m, q_raw, q_sat, q_cert = _polish_best(inputs, points, counts, dense_sat,
+                                                         n_dense, cert)
+    if kept.any():  # the polished paths' terms at the GA's samples, as the GA scored them
+        e_raw, e_sat, e_scaled, e_cost = jax.device_get(_evaluate_each(
+            inputs.terrain, inputs.mission, terms, jnp.asarray(q), jnp.asarray(m),
+            config=cs.config(), batched_terrain=inputs.terrain.heights.ndim == 3))
+
+        def pick(new, old):
+            k = kept.reshape(-1, *([1] * (np.ndim(old) - 1)))
+            return np.where(k, np.asarray(new).astype(np.asarray(old).dtype), old)
+
+        points, counts = pick(q, points), pick(m, counts)
+        raw, satisfied = pick(e_raw, raw), pick(e_sat, satisfied)
+        scaled, cost = pick(e_scaled, scaled), pick(e_cost, cost)
+        dense, dense_sat = pick(q_raw, dense), pick(q_sat, dense_sat)
+        cert = jax.tree.map(pick, q_cert, cert)
     if cs.normalisation == "population":  # over the final population, as the GA ranked
         lo, hi = state.raw.min(axis=1), state.raw.max(axis=1)
         span = hi - lo
-        normalised = np.where(span > 0, (state.raw[rows, b] - lo) / np.where(span > 0, span, 1),
-                              0.0)
+        normalised = np.where(span > 0, (raw - lo) / np.where(span > 0, span, 1), 0.0)
+        if kept.any():
+            w = np.asarray([float(t.weight) for t in terms])
+            cost = np.where(kept, np.asarray(normalised, np.float64) @ w, cost)
     else:
         normalised = scaled
     return Result(
         term_names=tuple(t.name for t in terms),
         constraint_names=tuple(t.name for t in terms if t.constraint),
-        best_points=state.points[rows, b],
-        best_counts=state.counts[rows, b],
-        best_terms=state.raw[rows, b].astype(np.float64),
+        best_points=points,
+        best_counts=counts,
+        best_terms=np.asarray(raw, np.float64),
         best_normalised=np.asarray(normalised, np.float64),
-        best_cost=state.cost[rows, b].astype(np.float64),
-        best_satisfied=state.satisfied[rows, b],
+        best_cost=np.asarray(cost, np.float64),
+        best_satisfied=satisfied,
         history=evo.history,
         final=state,
         dense=dense,
@@ -640,4 +685,5 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
         cost_settings=cs,
         ga_settings=inputs.ga_settings,
         wall_s=0.0 if t0 is None else time.perf_counter() - t0,
+        polished=kept,
     )

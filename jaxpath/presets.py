@@ -63,6 +63,7 @@ __all__ = [
     "default_setup",
     "fit_to_mission",
     "paper_setup",
+    "terrain_following",
 ]
 
 
@@ -84,9 +85,11 @@ them. On matplotlib's Jacksboro DEM, a 12 km mission with the band 30..300 m (20
 generations, 4 seeds): 4 of 4 runs dense-feasible with the step limit, 0 of 4 without."""
 
 SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
-                     ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5)
+                     ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5,
+                     polish_steps=200)
 """Safe mode, GA side: λ = 12 pairs a generation, insert/delete/update at rate 0.3 with
-half the mutations smoothing, feasible-first ranking."""
+half the mutations smoothing, feasible-first ranking, and each run's best path polished by
+200 gradient steps (:mod:`jaxpath.polish`; kept where it stays safe and gets no longer)."""
 
 PAPER_COST = CostSettings()
 """The paper's cost settings (the library's defaults)."""
@@ -288,10 +291,10 @@ class PlanSetup:
 #: Sizing of the GA to a mission (:func:`fit_to_mission`): curve samples at most this many
 #: grid cells apart along the straight line, one control point per this many cells, the
 #: largest sample count and capacity it picks, and the margin as a share of the band.
-FIT_CELLS_PER_SAMPLE = 2.0
-FIT_CELLS_PER_POINT = 12.0
+FIT_CELLS_PER_SAMPLE = 1.0
+FIT_CELLS_PER_POINT = 5.0
 FIT_MAX_SAMPLES = 400
-FIT_MAX_POINTS = 48
+FIT_MAX_POINTS = 64
 FIT_MARGIN_SHARE = 0.1
 
 
@@ -302,17 +305,18 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
     With ``L`` the straight-line length from ``source`` to ``destination`` and ``cell`` the
     smaller grid spacing:
 
-    - ``samples = ceil(L / (2 cell))``: the GA's samples at most about two cells apart
-      (more on a path longer than the straight line), between ``cs.samples`` and
-      :data:`FIT_MAX_SAMPLES`;
-    - ``max_points = ceil(L / (12 cell))``: one control point per twelve cells, between
-      ``cs.max_points`` and :data:`FIT_MAX_POINTS`;
+    - ``samples = ceil(L / cell)``: the GA's samples about a cell apart (more on a path
+      longer than the straight line), between ``cs.samples`` and :data:`FIT_MAX_SAMPLES`;
+    - ``max_points = ceil(L / (5 cell))``: a control point per five cells, between
+      ``cs.max_points`` and :data:`FIT_MAX_POINTS` (room for :func:`terrain_following`);
     - ``margin``: a tenth of the band's width when ``cs`` has a margin (the safe mode), so
       that it means the same on 1 m and 100 m cells; 0 stays 0 (the paper's mode).
 
-    On the paper's terrains (128 x 128 unit cells, a 175-cell mission, the band 5..30) this
-    gives the presets' own 100 samples, 16 points and 2.5 margin. Fields named in ``fixed``
-    (those the user set) are kept.
+    Measured on Jacksboro (a 12.6 km mission, band 30..150 m, 8 seeds, 1000 generations):
+    with 200 samples, 40 points and the :func:`terrain_following` seed, 6 of 8 runs
+    certified; with the paper's 100 and 16 and no seed, none. The command line applies
+    it on terrain files (the paper's generated terrains keep their setups). Fields named in
+    ``fixed`` (those the user set) are kept.
 
     Example:
       >>> import numpy as np
@@ -320,7 +324,7 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
       >>> t = Terrain.from_array(np.zeros((400, 400)), spacing=75.0)
       >>> fit_to_mission(SAFE_COST.replace(d_min=30.0, d_max=300.0), t, (0, 0, 100),
       ...                (20000, 20000, 100)).samples
-      189
+      378
     """
     length = math.dist(source, destination)
     cell = float(min(np.asarray(terrain.spacing, np.float64)))
@@ -332,6 +336,64 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
         "margin": FIT_MARGIN_SHARE * (cs.d_max - cs.d_min) if cs.margin > 0 else 0.0,
     }
     return cs.replace(**{k: v for k, v in fit.items() if k not in fixed})
+
+
+def terrain_following(terrain, source, destination, cs: CostSettings,
+                      points: int | None = None, *, zones: Sequence = (),
+                      side: float = 1.0) -> np.ndarray:
+    """A path to seed the GA with: ``(points, 3)`` control points along the straight line
+    from ``source`` to ``destination``, each at the middle of the band above the highest
+    ground within half a point spacing of it (so the clamped spline, a local average of its
+    control points, keeps above the ridges between them).
+
+    ``zones`` (:mod:`jaxpath.zones`): points that fall within a zone's reach (a cylinder's
+    radius, a prism's circumscribed circle about its vertices' mean, plus ``cs.margin`` and
+    a cell) are moved sideways out of it, to the left of the line for ``side > 0``, to the
+    right for ``side < 0``; seed one path each way. ``points``: default three quarters of
+    ``cs.max_points`` (room for the GA's insertions), at least ``cs.min_points``. Pass the
+    paths as ``jaxpath.run(..., initial_paths=[...])``.
+
+    Example:
+      >>> from jaxpath.terrain import Terrain
+      >>> t = Terrain.from_array(np.zeros((40, 40)))
+      >>> p = terrain_following(t, (2, 2, 15), (37, 37, 15), SAFE_COST)
+      >>> p.shape, float(p[1, 2])
+      ((12, 3), 17.5)
+    """
+    n = points if points is not None else max(cs.min_points, (3 * cs.max_points) // 4)
+    if not cs.min_points <= n <= cs.max_points:
+        raise ValueError(f"points={n} must lie in [min_points={cs.min_points}, "
+                         f"max_points={cs.max_points}]")
+    a, b = np.asarray(source, np.float64), np.asarray(destination, np.float64)
+    s = np.linspace(0.0, 1.0, n)
+    xy = a[:2] + s[:, None] * (b[:2] - a[:2])
+    along = (b[:2] - a[:2]) / max(float(np.linalg.norm(b[:2] - a[:2])), 1e-12)
+    left = np.array([-along[1], along[0]]) * (1.0 if side > 0 else -1.0)
+    cell = float(np.min(np.asarray(terrain.spacing, np.float64)))
+    for z in zones:  # out of each zone's reach, sideways
+        if hasattr(z, "radius"):
+            centre, reach = np.asarray(z.centre, np.float64), z.radius
+        else:
+            v = np.asarray(z.vertices, np.float64)
+            centre = v.mean(axis=0)
+            reach = float(np.linalg.norm(v - centre, axis=1).max())
+        reach += cs.margin + cell
+        d = xy - centre
+        off = d @ left  # sideways offset from the centre
+        ahead = d @ along
+        inside = (ahead**2 + off**2 < reach**2) & (s > 0) & (s < 1)
+        need = np.sqrt(np.maximum(reach**2 - ahead**2, 0.0))
+        xy[inside] += ((need - off)[inside, None]) * left
+    # The highest ground within half a spacing either side, along the (bent) polygon.
+    mid = np.vstack([xy[:1], 0.5 * (xy[1:] + xy[:-1]), xy[-1:]])
+    t = np.linspace(0.0, 1.0, 9)[:, None, None]
+    before = mid[:-1] + t * (xy - mid[:-1])
+    after = xy + t * (mid[1:] - xy)
+    probe = np.concatenate([before, after])  # (18, n, 2)
+    ground = terrain.height(probe[..., 0], probe[..., 1]).max(axis=0)
+    path = np.column_stack([xy, ground + 0.5 * (cs.d_min + cs.d_max)])
+    path[0], path[-1] = a, b
+    return path
 
 
 def _grid_point(terrain, ij) -> tuple[float, float]:

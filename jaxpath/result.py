@@ -31,6 +31,8 @@ class Result:
       certificate: the best paths' clearance over their whole curves
         (:class:`~jaxpath.certify.Certificate`: sampled range, bound, verdict).
       seeds: ``(B,)``; strategies: ``(B,)`` strategy indices.
+      polished: ``(B,)`` bool, the best path is the GA's polished (``GASettings.
+        polish_steps``), kept because it is safe and no longer.
       cost_settings, ga_settings: the settings.
       wall_s: wall time of the run (compile included).
     """
@@ -54,6 +56,11 @@ class Result:
     cost_settings: CostSettings
     ga_settings: GASettings
     wall_s: float = 0.0
+    polished: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.polished is None:  # a result built without the polish: nothing polished
+            object.__setattr__(self, "polished", np.zeros(np.shape(self.seeds), bool))
 
     @property
     def feasible(self) -> np.ndarray:

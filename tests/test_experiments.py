@@ -97,7 +97,7 @@ def test_modes_are_frozen_presets():
     assert presets.SAFE_COST == CostSettings(samples=100, margin=2.5, max_step_cells=4.0)
     assert presets.SAFE_GA == GASettings(
         offspring_pairs=12, strategy="random_insert_delete_update", ranking="feasible_first",
-        mutation_rate=0.3, smooth_rate=0.5)
+        mutation_rate=0.3, smooth_rate=0.5, polish_steps=200)
     with pytest.raises(TypeError):
         presets.MODES["fast"] = presets.MODES["safe"]  # read-only
     with pytest.raises(dataclasses.FrozenInstanceError):
