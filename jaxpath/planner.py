@@ -606,13 +606,14 @@ def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarra
 
 def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_sat, n_dense,
                  cert):
-    """Polish each run's best path (:func:`jaxpath.polish.polish`) and keep the polished
-    one where it is safe (certified, dense re-check passed) and either no longer or its
-    original not safe. Returns ``(kept (B,), points, counts, dense raw, dense satisfied,
-    certificate)`` of the polished paths (rows not kept are to be ignored)."""
+    """Polish each run's best path (:func:`jaxpath.polish.polish`) and check the polished
+    paths as the GA's: certificate, dense re-check and every term at the GA's samples.
+    Returns ``(safe (B,), points, counts, dense raw, dense satisfied, certificate, raw,
+    satisfied, scaled, cost)`` of the polished paths."""
     cs, gs, terrain = inputs.cost_settings, inputs.ga_settings, inputs.terrain
+    batched = terrain.heights.ndim == 3
     lo, hi = jax.device_get(jax.vmap(box, in_axes=(0, None))(terrain, inputs.mission)
-                            if terrain.heights.ndim == 3 else box(terrain, inputs.mission))
+                            if batched else box(terrain, inputs.mission))
     z_limits = (float(np.max(np.asarray(lo)[..., 2])), float(np.min(np.asarray(hi)[..., 2])))
     q, m = polish.polish(terrain, points, counts, d_min=cs.d_min, d_max=cs.d_max,
                          steps=gs.polish_steps, neighbourhood=cs.neighbourhood,
@@ -620,10 +621,16 @@ def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_s
     q_cert = certify(terrain, q, m, d_min=cs.d_min, d_max=cs.d_max, samples=cert.samples,
                      terms=cs.terms())
     q_raw, q_sat, _ = dense_check(terrain, q, m, cs, samples=n_dense)
-    safe = q_cert.certified & q_sat.all(axis=1)
-    was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
-    shorter = polish.curve_length(q, m) <= polish.curve_length(points, counts) * (1 + 1e-6)
-    return safe & (shorter | ~was_safe), q, m, q_raw, q_sat, q_cert
+    at_s = jax.device_get(_evaluate_each(terrain, inputs.mission, cs.terms(), jnp.asarray(q),
+                                         jnp.asarray(m), config=cs.config(),
+                                         batched_terrain=batched))
+    return (q_cert.certified & q_sat.all(axis=1), q, m, q_raw, q_sat, q_cert, *at_s)
+
+
+def _objectives(scaled: np.ndarray, terms) -> np.ndarray:
+    """``(B,)`` the weighted, bound-normalised objective (not constraint) terms."""
+    w = np.asarray([0.0 if t.constraint else float(t.weight) for t in terms])
+    return np.asarray(scaled, np.float64) @ w
 
 
 def result_of(evo: Evolution, t0: float | None = None) -> Result:
@@ -640,12 +647,13 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     scaled, cost = state.scaled[rows, b], state.cost[rows, b].astype(np.float64)
     kept = np.zeros(rows.size, bool)
     if inputs.ga_settings.polish_steps:
-        kept, q, m, q_raw, q_sat, q_cert = _polish_best(inputs, points, counts, dense_sat,
-                                                         n_dense, cert)
-    if kept.any():  # the polished paths' terms at the GA's samples, as the GA scored them
-        e_raw, e_sat, e_scaled, e_cost = jax.device_get(_evaluate_each(
-            inputs.terrain, inputs.mission, terms, jnp.asarray(q), jnp.asarray(m),
-            config=cs.config(), batched_terrain=inputs.terrain.heights.ndim == 3))
+        # A polished path replaces the GA's where it is safe and its objectives (the
+        # length; a coverage, a soft sight) are no worse, or where the GA's is not safe.
+        safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = _polish_best(
+            inputs, points, counts, dense_sat, n_dense, cert)
+        was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
+        better = _objectives(e_scaled, terms) <= _objectives(scaled, terms) + 1e-9
+        kept = safe & (better | ~was_safe)
 
         def pick(new, old):
             k = kept.reshape(-1, *([1] * (np.ndim(old) - 1)))

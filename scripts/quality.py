@@ -10,12 +10,14 @@ setup's d_min 5, d_max 30, angle 120, S = 100, 5..16 control points and n_init 8
 * paper mode: ``jaxpath.presets.PAPER_COST`` and ``PAPER_GA`` (population 200, λ = 1,
   ``update``, weighted ranking, no margin);
 * safe mode: ``jaxpath.presets.SAFE_COST`` and ``SAFE_GA`` (λ = 12, feasible-first ranking,
-  smoothing, a 2.5-unit margin).
+  smoothing, a 2.5-unit margin, samples at most 4 cells apart, the polish).
 
 Each mode runs two batches of ``--runs`` seeds: seeds 0.. (the first call, compile
-included) and the next ``--runs`` seeds (warm: the same compiled program). "Shortest
-feasible" is the shortest dense-feasible best path of any run; a mode's excess length is the
-mean length of its dense-feasible best paths over that, minus one.
+included) and the next ``--runs`` seeds (warm: the same compiled program). "Safe" counts
+the certified runs (``Result.safe``). A mode's excess length is the mean length of its safe
+best paths over the independent reference, minus one: ``tests/shortest.py``'s lattice
+search in the band with string pulling (no GA, no polish), which keeps the clearance term's
+distance to the grid points as the dense re-check does.
 """
 
 from __future__ import annotations
@@ -23,13 +25,19 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-import jaxpath
-from jaxpath.backend import use_host_devices
-from jaxpath.presets import MODES, paper_setup
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from shortest import shortest as lattice_reference  # noqa: E402
+
+import jaxpath  # noqa: E402
+from jaxpath.backend import use_host_devices  # noqa: E402
+from jaxpath.presets import MODES, paper_setup  # noqa: E402
 
 
 def _finite_or_none(x):
@@ -75,19 +83,20 @@ def main() -> None:
     def dense_length(r: jaxpath.Result) -> np.ndarray:  # (B,) length on the dense re-check
         return r.dense[:, r.term_names.index("length")]
 
-    lengths = np.concatenate([dense_length(r)[r.dense_feasible]
-                              for batches in results.values() for r, _ in batches])
-    shortest = float(lengths.min()) if lengths.size else float("nan")
-    report = {"shortest_feasible": shortest, "runs": a.runs, "generations": a.generations,
-              "modes": {}}
+    ref = lattice_reference(np.asarray(terrain.heights, np.float64),
+                            tuple(np.asarray(terrain.spacing, np.float64)), (0.0, 0.0), src,
+                            dst, d_min=base["d_min"], d_max=base["d_max"],
+                            neighbourhood=MODES["safe"][0].neighbourhood).length
+    report = {"reference": ref, "runs": a.runs, "generations": a.generations, "modes": {}}
     for name, batches in results.items():
-        ok = np.concatenate([r.dense_feasible for r, _ in batches])
+        ok = np.concatenate([r.safe for r, _ in batches])
         dense_len = np.concatenate([dense_length(r) for r, _ in batches])
         report["modes"][name] = {
             "feasible_at_S": float(np.concatenate([r.feasible for r, _ in batches]).mean()),
-            "dense_feasible": float(ok.mean()),
-            "dense_feasible_per_batch": [float(r.dense_feasible.mean()) for r, _ in batches],
-            "mean_excess_length": float(dense_len[ok].mean() / shortest - 1)
+            "dense_feasible": float(np.concatenate([r.dense_feasible
+                                                    for r, _ in batches]).mean()),
+            "safe": float(ok.mean()),
+            "mean_excess_length": float(dense_len[ok].mean() / ref - 1)
             if ok.any() else float("nan"),
             "wall_first_s": batches[0][1],
             "wall_warm_s": batches[1][1],
@@ -96,13 +105,13 @@ def main() -> None:
     if a.json:  # strict JSON: a mode without a dense-feasible path has no excess length
         print(json.dumps(_finite_or_none(report), indent=2, allow_nan=False))
         return
-    print(f"2 x {a.runs} runs x {a.generations} generations; shortest dense-feasible path "
-          f"{shortest:.2f} (straight line {np.linalg.norm(np.subtract(dst, src)):.2f})")
-    print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'excess len':>11s} "
+    print(f"2 x {a.runs} runs x {a.generations} generations; reference path {ref:.2f} "
+          f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f})")
+    print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'safe':>6s} {'excess len':>11s} "
           f"{'first s':>8s} {'warm s':>7s}")
     for name, m in report["modes"].items():
         print(f"{name:20s} {m['feasible_at_S']:10.0%} {m['dense_feasible']:8.0%} "
-              f"{m['mean_excess_length']:11.2%} {m['wall_first_s']:8.1f} "
+              f"{m['safe']:6.0%} {m['mean_excess_length']:11.2%} {m['wall_first_s']:8.1f} "
               f"{m['wall_warm_s']:7.1f}")
 
 

@@ -113,3 +113,34 @@ def test_a_utm_dem_and_the_same_dem_in_lon_lat_give_the_same_mission(tmp_path):
     ga = a.terrain.height(pa[:, 0], pa[:, 1])
     gb = b.terrain.height(pb[:, 0], pb[:, 1])
     np.testing.assert_allclose(ga, gb, atol=slope * cell)
+
+
+def test_terrain_following_seed_keeps_above_the_ridges_and_out_of_the_zones(jacksboro):
+    terrain, georef = jacksboro
+    x0, y0 = georef.from_lonlat(-84.38, 36.48)
+    x1, y1 = georef.from_lonlat(-84.28, 36.56)
+    src = (float(x0), float(y0), float(terrain.height(x0, y0)) + 90.0)
+    dst = (float(x1), float(y1), float(terrain.height(x1, y1)) + 90.0)
+    cs = presets.SAFE_COST.replace(d_min=30.0, d_max=150.0, max_points=40, margin=12.0)
+    p = presets.terrain_following(terrain, src, dst, cs)
+    assert p.shape == (30, 3)
+    np.testing.assert_allclose(p[[0, -1]], [src, dst])
+    # On the straight line, evenly spaced; each z the band's middle above the highest ground
+    # of its stretch (a NumPy check over 2001 points of the line).
+    a, b = np.array(src[:2]), np.array(dst[:2])
+    s = np.linspace(0, 1, 30)
+    np.testing.assert_allclose(p[1:-1, :2], a + s[1:-1, None] * (b - a), atol=1e-6)
+    u = np.linspace(0, 1, 2001)
+    line = a + u[:, None] * (b - a)
+    g = terrain.height(line[:, 0], line[:, 1])
+    for k in range(1, 29):
+        near = np.abs(u - s[k]) <= 0.5 / 29
+        assert p[k, 2] >= g[near].max() + 90.0 - 1.0  # 9 probes a side: within 1 m
+    # With a zone on the line, both detours keep every control point out of its reach.
+    zone = Cylinder(tuple(a + 0.5 * (b - a)), 600.0)
+    for side in (1.0, -1.0):
+        q = presets.terrain_following(terrain, src, dst, cs, zones=[zone], side=side)
+        d = np.hypot(q[:, 0] - zone.centre[0], q[:, 1] - zone.centre[1])
+        assert d.min() >= 600.0 + cs.margin  # moved out, with room
+        lateral = (q[:, :2] - a) @ np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+        assert (np.sign(lateral[np.abs(lateral) > 1]) == side).all()  # to the side asked
