@@ -480,6 +480,21 @@ def _plan_options() -> list[_Option]:
                 "by --sight-weight", {"metavar": "hard|soft"}),
         _Option("sight_weight", ("--sight-weight",), _number(float),
                 "weight of the line-of-sight term (default 1)", {"metavar": "W"}),
+        _Option("sweep", ("--sweep",), str,
+                "sweep a target area: GeoJSON Polygon features (lon/lat on a georeferenced "
+                "terrain), the share of its cells no sample sees is an objective "
+                "(jaxpath.costs.coverage); the GA starts from a terrain-following "
+                "lawn-mower path (jaxpath.sweep.lawnmower); needs --footprint",
+                {"metavar": "FILE.geojson"}),
+        _Option("footprint", ("--footprint",), _number(float),
+                "the sensor's ground radius for --sweep, metres (terrain units)",
+                {"metavar": "M"}),
+        _Option("coverage", ("--coverage",), _number(float),
+                "the share of the area a sweep must see to be done (default 0.95)",
+                {"metavar": "SHARE"}),
+        _Option("coverage_weight", ("--coverage-weight",), _number(float),
+                "weight of the coverage objective (default 4: coverage before length)",
+                {"metavar": "W"}),
         _Option("min_turn_radius", ("--min-turn-radius",), _optional(_number(float)),
                 "smallest turn radius the aircraft flies, metres (terrain units): a hard "
                 "constraint on the curve's curvature at every sample (default none; "
@@ -529,6 +544,7 @@ _PLAN_DEFAULTS: dict[str, Any] = {
     "source_lonlat": None, "destination_lonlat": None, "corridor": None,
     "altitude": None, "mode": "safe", "zones": None, "zone_buffer": None,
     "station": None, "stations": None, "sight": "hard", "sight_weight": 1.0,
+    "sweep": None, "footprint": None, "coverage": 0.95, "coverage_weight": 4.0,
     "min_turn_radius": None, "max_climb": None,
     "seed_path": None, "seeds": 4, "first_seed": 0, "chunk": None,
     "out": "out/plan", "export": None, "export_altitude": "msl", "max_deviation": None,
@@ -627,6 +643,36 @@ def _read_stations(plan: dict[str, Any], setup, terrain) -> list[Any]:
                            f"{st.position[1]:g}) lies outside the terrain (x in [{x0:g}, "
                            f"{x1:g}], y in [{y0:g}, {y1:g}])")
     return out
+
+
+def _read_sweep(plan: dict[str, Any], setup, terrain, source, destination, altitude):
+    """``--sweep``: the coverage term and the lawn-mower path that seeds the GA, or None."""
+    if plan["sweep"] is None:
+        for key in ("footprint",):
+            if plan[key] is not None:
+                raise CLIError(f"--{key} applies to a sweep: give --sweep FILE.geojson")
+        return None
+    from jaxpath.costs.coverage import Coverage
+    from jaxpath.sweep import area_from_geojson, lawnmower
+
+    fp = plan["footprint"]
+    if fp is None or not (math.isfinite(fp) and fp > 0):
+        raise CLIError(f"--sweep needs --footprint M > 0 (the sensor's ground radius), got {fp}")
+    if not 0 < plan["coverage"] <= 1:
+        raise CLIError(f"--coverage must lie in (0, 1], got {plan['coverage']}")
+    if not (math.isfinite(plan["coverage_weight"]) and plan["coverage_weight"] >= 0):
+        raise CLIError(f"--coverage-weight must be a finite number >= 0, got "
+                       f"{plan['coverage_weight']}")
+    try:
+        area = area_from_geojson(plan["sweep"], terrain, setup.georef)
+    except FileNotFoundError:
+        raise CLIError(f"--sweep: file not found: {plan['sweep']}") from None
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--sweep: {e}") from None
+    lanes, _ = lawnmower(area, terrain, fp, altitude, source=source, destination=destination)
+    term = Coverage(area=area, footprint=fp, weight=plan["coverage_weight"],
+                    target=plan["coverage"])
+    return term, lanes
 
 
 def _limit_terms(plan: dict[str, Any]) -> tuple[Any, ...]:
@@ -993,8 +1039,8 @@ def _curve_table(terrain, points, count, cs, samples: int):
 
 
 def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
-                 units: str = "", zones: Sequence[Any] = (), stations: Sequence[Any] = ()
-                 ) -> tuple[list[Path], str | None]:
+                 units: str = "", zones: Sequence[Any] = (), stations: Sequence[Any] = (),
+                 sweep=None) -> tuple[list[Path], str | None]:
     """The three figures, titled "NOT SAFE" when no run is safe; returns the paths written
     and a warning naming any that failed."""
     try:
@@ -1026,7 +1072,8 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
             band=(cs.d_min, cs.d_max), units=units, crop=True),
         "profile.png": lambda: plotting.plot_plan_profile(
             terrain, ctrl, cs, title=f"{title}: best path, seed {seed}", units=units,
-            zones=zones, stations=stations, crop=True),
+            zones=zones, stations=stations, crop=True,
+            area=None if sweep is None else (sweep.area, sweep.footprint)),
         "convergence.png": convergence,
     }
     written, failed = [], []
@@ -1048,6 +1095,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
     from jaxpath.presets import fit_to_mission, terrain_following
+    from jaxpath.sweep import polyline_length
 
     given = vars(ns)
     config = read_config(ns.config, fields) if ns.config else {"plan": {}, "cost": {},
@@ -1138,6 +1186,16 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             # still below an endpoint flown at d_min (its ray must reach it).
             stations, terrain, weight=plan["sight_weight"], buffer=cs.d_min / 2,
             constraint=plan["sight"] == "hard"),))
+    sweep = _read_sweep(plan, setup, terrain, source, destination, 0.5 * (cs.d_min + cs.d_max))
+    if sweep is not None:
+        term, lanes = sweep
+        grow = {"max_points": max(cs.max_points, len(lanes) + 8),
+                "samples": max(cs.samples, min(2000, math.ceil(
+                    4 * polyline_length(lanes) / plan["footprint"])))}
+        user_set = set(config["cost"]) | {f.name for f in fields
+                                          if f.section == "cost" and f.dest in given}
+        cs = cs.replace(extra_terms=cs.extra_terms + (term,),
+                        **{k: v for k, v in grow.items() if k not in user_set})
     cs = cs.replace(extra_terms=cs.extra_terms + _limit_terms(plan))
     gs = GASettings(**values["ga"])
     gs.check(cs)
@@ -1160,6 +1218,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                 if plan[k] is not None}),
             **({"sight": plan["sight"], "sight_weight": plan["sight_weight"]}
                if plan["station"] or plan["stations"] else {}),
+            **({k: plan[k] for k in ("sweep", "footprint", "coverage", "coverage_weight")}
+               if plan["sweep"] else {}),
             **({"export": exports, "export_altitude": plan["export_altitude"]}
                if exports else {}),
             "first_seed": plan["first_seed"],
@@ -1187,7 +1247,9 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     seed_path = plan["seed_path"] if plan["seed_path"] is not None else (
         is_file and plan["mode"] == "safe")
     initial = None
-    if seed_path:  # with zones, one detour around them on either side
+    if sweep is not None:  # a sweep starts from its lawn-mower path
+        initial = [sweep[1]]
+    elif seed_path:  # with zones, one detour around them on either side
         initial = [terrain_following(terrain, source, destination, cs, zones=zones, side=side)
                    for side in ((1.0, -1.0) if zones else (1.0,))]
     result = jaxpath.run(terrain, source, destination, cs, gs, seeds=seeds,
@@ -1224,7 +1286,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                                + to_toml(effective)))
     plots, warning = _write_plots(out, terrain, ctrl, result, best, setup.title,
                                   units="m" if georef is not None else "", zones=zones,
-                                  stations=stations)
+                                  stations=stations,
+                                  sweep=None if sweep is None else sweep[0])
     written += plots
     export_note = None
     if exports and not result.safe[best]:
@@ -1274,6 +1337,14 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     ]
     lines.append(f"wrote {len(written)} files to {out}/:")
     lines += [f"  {p.name}" for p in written]
+    if sweep is not None:
+        term = sweep[0]
+        share = float(term.shares(result.best_points[best:best + 1],
+                                  result.best_counts[best:best + 1])[0])
+        lines.append(f"  coverage of the sweep area: {100 * share:.1f}% of {term.area.count} "
+                     f"cells within {term.footprint:g} of the path ("
+                     + ("done" if share >= term.target else "not done")
+                     + f": target {100 * term.target:g}%)")
     if export_note:
         lines.append(export_note)
     if n_safe == 0:

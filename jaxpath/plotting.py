@@ -351,6 +351,7 @@ def plot_plan_profile(
     zones: Sequence = (),
     stations: Sequence = (),
     crop: bool = False,
+    area=None,
 ) -> Figure:
     """Plan view and altitude profile of one path.
 
@@ -376,6 +377,8 @@ def plot_plan_profile(
       crop: zoom the plan view to the path (and the zones and stations) with a fifth of
         its size around it, at least 4 cells, so that a short mission on a large DEM is
         readable.
+      area: ``(jaxpath.sweep.Area, footprint)`` of a sweep: its cells drawn on the plan
+        view, seen (within the footprint of the curve) or not, with the share seen.
 
     Returns:
       The Figure.
@@ -418,6 +421,17 @@ def plot_plan_profile(
     ax_plan.set_xlabel(_unit("x (east", units))
     ax_plan.set_ylabel(_unit("y (north", units))
     ax_plan.set_title("plan view")
+    if area is not None:
+        from jaxpath.sweep import seen
+
+        cells, footprint = area[0].cells(), float(area[1])
+        hit = seen(area[0], dense, footprint)[np.asarray(area[0].live, bool)]
+        for mask, colour, label in ((hit, "#2ca02c", "area seen"),
+                                    (~hit, "#ff7f0e", "area not seen")):
+            if mask.any():
+                ax_plan.plot(cells[mask, 0], cells[mask, 1], ls="none", marker="s", ms=2.0,
+                             color=colour, alpha=0.6, zorder=2,
+                             label=f"{label} ({100 * mask.mean():.1f}%)")
     hidden = np.zeros(len(dense), bool)
     if stations:
         from jaxpath.stations import covered, pack

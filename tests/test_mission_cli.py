@@ -203,3 +203,40 @@ def test_a_station_keeps_the_plan_in_sight(tmp_path):
     ground = ((hill[j0, i0] * (1 - tx) + hill[j0, i0 + 1] * tx) * (1 - ty)
               + (hill[j0 + 1, i0] * (1 - tx) + hill[j0 + 1, i0 + 1] * tx) * ty)
     assert (ray[..., 2] >= ground - 1e-6).all()
+
+
+def test_a_sweep_covers_its_area_on_the_command_line(tmp_path):
+    """A 20 x 20 square on flat ground, footprint 2.5: the lawn-mower seed and the GA cover
+    it; the summary and the plan view say how much (a NumPy cell count checks it)."""
+    dem = tmp_path / "flat.npy"
+    np.save(dem, np.zeros((40, 40)))
+    area = tmp_path / "area.geojson"
+    ring = [[10, 10], [30, 10], [30, 30], [10, 30], [10, 10]]
+    area.write_text(json.dumps({"type": "Feature", "properties": {},
+                                "geometry": {"type": "Polygon", "coordinates": [ring]}}))
+    out = tmp_path / "out"
+    rc, stdout, stderr = _main([
+        "plan", "--terrain", dem, "--spacing", 1, "--source", 5, 5, 15,
+        "--destination", 35, 35, 15, "--sweep", area, "--footprint", 2.5,
+        "--population", 40, "--generations", 60, "--seeds", 2, "--no-progress",
+        "--out", out])
+    assert rc == 0, stdout + stderr
+    line = next(x for x in stdout.splitlines() if "coverage of the sweep area" in x)
+    assert "(done: target 95%)" in line
+    curve = np.loadtxt(out / "curve.csv", delimiter=",", skiprows=1)[:, 1:3]
+    cy, cx = np.mgrid[10:31, 10:31]  # the cells whose centres lie in the square
+    cells = np.column_stack([cx.ravel(), cy.ravel()]).astype(float)
+    d2 = ((cells[:, None, :] - curve[None, ::2, :]) ** 2).sum(-1).min(axis=1)
+    assert (d2 <= 2.5**2).mean() >= 0.95
+
+
+def test_sweep_arguments_are_checked(tmp_path, capsys):
+    dem = tmp_path / "flat.npy"
+    np.save(dem, np.zeros((20, 20)))
+    base = ["plan", "--terrain", str(dem), "--spacing", "1", "--out", str(tmp_path / "o")]
+    assert cli.main([*base, "--footprint", "3"]) == 2
+    assert "--footprint applies to a sweep" in capsys.readouterr().err
+    assert cli.main([*base, "--sweep", str(tmp_path / "none.geojson"), "--footprint", "3"]) == 2
+    assert "--sweep: file not found" in capsys.readouterr().err
+    assert cli.main([*base, "--sweep", str(dem), "--footprint", "0"]) == 2
+    assert "needs --footprint M > 0" in capsys.readouterr().err
