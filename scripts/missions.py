@@ -4,6 +4,7 @@ the straight line and an independent near-shortest reference, and how long it ta
 cold process.
 
     python scripts/missions.py [--seeds 8] [--band 30 150] [--zones] [--reference]
+    python scripts/missions.py --peer [--seeds 8]
 
 Each mission runs ``jaxpath plan`` in a fresh process on matplotlib's Jacksboro DEM (344 x
 403 cells of 74.6 x 92.5 m, lon/lat) with its defaults (safe mode, 1000 generations) and
@@ -12,6 +13,11 @@ straight line. ``--reference`` adds the lattice search with string pulling of
 ``tests/shortest.py`` (the band and the clearance term's grid-point distance, no zones;
 about a minute a mission). Prints one line per mission: safe runs, wall time, the best
 safe path's length and its excess over the straight line and the reference.
+
+``--peer``: the scenario of a published planner (a spherical-vector PSO, 2021): a DEM of
+about 1000 x 1000 cells (here Jacksboro resampled bilinearly to 860 x 1008 cells of 30 x 37
+m, written as a lon/lat GeoTIFF), six no-fly cylinders between the endpoints, the band
+100..200 m, turns of at most 45 degrees between curve steps (``--min-angle 135``).
 """
 
 from __future__ import annotations
@@ -68,6 +74,73 @@ def reference(terrain, georef, src, dst, altitude: float, band) -> float:
                     d_min=band[0], d_max=band[1], neighbourhood=1, stride=4).length
 
 
+def peer_dem(folder: Path) -> Path:
+    """Jacksboro resampled 2.5x (bilinear) as a lon/lat GeoTIFF: about 1000 x 1000 cells."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    with np.load(dem_path()) as z:
+        h = np.asarray(z["elevation"], np.float64)  # north row first
+        west, east = float(z["xmin"]), float(z["xmax"])  # outer cell edges
+        north, south = float(z["ymin"]), float(z["ymax"])  # ymin is the northern edge here
+    ny, nx = h.shape
+    k = 2.5
+    ry, rx = np.linspace(0, ny - 1, int(ny * k)), np.linspace(0, nx - 1, int(nx * k))
+    iy, ix = np.minimum(ry.astype(int), ny - 2), np.minimum(rx.astype(int), nx - 2)
+    ty, tx = (ry - iy)[:, None], (rx - ix)[None, :]
+    big = ((h[iy][:, ix] * (1 - tx) + h[iy][:, ix + 1] * tx) * (1 - ty)
+           + (h[iy + 1][:, ix] * (1 - tx) + h[iy + 1][:, ix + 1] * tx) * ty)
+    path = folder / "peer.tif"
+    with rasterio.open(path, "w", driver="GTiff", height=big.shape[0], width=big.shape[1],
+                       count=1, dtype="float32", crs="EPSG:4326",
+                       transform=from_origin(west, north, (east - west) / big.shape[1],
+                                             (north - south) / big.shape[0])) as f:
+        f.write(big.astype(np.float32), 1)
+    return path
+
+
+def peer(seeds: int) -> None:
+    from jaxpath.terrain import read
+
+    src, dst = (36.48, -84.38), (36.55, -84.29)
+    with tempfile.TemporaryDirectory() as tmp:
+        dem = peer_dem(Path(tmp))
+        terrain, georef = read(dem)
+        a = np.array(georef.from_lonlat(src[1], src[0]))
+        b = np.array(georef.from_lonlat(dst[1], dst[0]))
+        side = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+        feats = []
+        for k, f in enumerate(np.linspace(0.2, 0.8, 6)):  # staggered across the line
+            c = a + f * (b - a) + side * (300.0 if k % 2 else -300.0)
+            lon, lat = georef.to_lonlat(*c)
+            feats.append({"type": "Feature", "properties": {"radius": 350.0},
+                          "geometry": {"type": "Point",
+                                       "coordinates": [float(lon), float(lat)]}})
+        zones = Path(tmp) / "zones.geojson"
+        zones.write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+        out = Path(tmp) / "out"
+        cmd = [sys.executable, "-m", "jaxpath", "plan", "--terrain", str(dem),
+               "--from", *map(str, src), "--to", *map(str, dst), "--altitude", "150",
+               "--d-min", "100", "--d-max", "200", "--min-angle", "135", "--zones",
+               str(zones), "--seeds", str(seeds), "--no-progress", "--out", str(out)]
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
+        wall = time.perf_counter() - t0
+        if done.returncode not in (0, 3):
+            print(f"failed ({done.returncode}): {done.stderr.strip()[-300:]}")
+            return
+        meta = json.loads((out / "result.json").read_text())
+    safe = [r for r in meta["runs"] if r["safe"]]
+    straight = float(np.linalg.norm(b - a))
+    line = (f"peer scenario ({terrain.shape[0]} x {terrain.shape[1]} cells, six cylinders, band "
+            f"100..200 m, turns <= 45 deg): {len(safe)}/{len(meta['runs'])} safe, {wall:.1f} s "
+            f"cold ({wall / seeds:.1f} s a run), straight {straight / 1000:.2f} km")
+    if safe:
+        best = min(r["dense_terms"]["length"] for r in safe)
+        line += f", best safe {best / 1000:.2f} km"
+    print(line)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=8)
@@ -77,7 +150,12 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=None)
     ap.add_argument("--zones", action="store_true")
     ap.add_argument("--reference", action="store_true")
+    ap.add_argument("--peer", action="store_true",
+                    help="the published peer's scenario instead (see above)")
     args = ap.parse_args()
+    if args.peer:
+        peer(args.seeds)
+        return
     from jaxpath.terrain import read
 
     dem = dem_path()
