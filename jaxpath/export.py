@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxpath.checks import points3
 from jaxpath.io import write_atomic
 from jaxpath.terrain.grid import Terrain
 
@@ -58,23 +59,6 @@ _ALTITUDE_REFERENCE = {MAV_FRAME_GLOBAL: "metres above mean sea level",
 # Validation
 
 
-def _points(a, name: str, min_rows: int) -> np.ndarray:
-    """``a`` as a finite ``(N, 3)`` float64 array with ``N >= min_rows``, else ValueError."""
-    try:
-        p = np.asarray(a, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an (N, 3) array of numbers, got {a!r}") from None
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < min_rows:
-        raise ValueError(f"{name} must have shape (N, 3) with N >= {min_rows}, got shape "
-                         f"{p.shape}")
-    bad = ~np.isfinite(p).all(axis=1)
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{name} must be finite: {int(bad.sum())} rows with NaN/inf, first "
-                         f"row {row} = {p[row].tolist()}")
-    return p
-
-
 def _positive(value, name: str) -> float:
     try:
         v = float(value)
@@ -87,7 +71,7 @@ def _positive(value, name: str) -> float:
 
 def _lonlatalt(a) -> np.ndarray:
     """``(K, 3)`` (lon, lat, alt), K >= 1, finite, lon in [-180, 180], lat in [-90, 90]."""
-    p = _points(a, "lonlatalt", 1)
+    p = points3(a, "lonlatalt", 1)
     bad = (np.abs(p[:, 0]) > 180) | (np.abs(p[:, 1]) > 90)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
@@ -171,7 +155,7 @@ def waypoints(curve: np.ndarray, max_deviation: float) -> np.ndarray:
       >>> waypoints(c, 0.1).tolist()
       [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 1.0, 0.0]]
     """
-    c = _points(curve, "curve", 2)
+    c = points3(curve, "curve", 2)
     return c[_simplify(c, _positive(max_deviation, "max_deviation"))]
 
 
@@ -271,7 +255,7 @@ def leg_clearance(terrain: Terrain,
       >>> float(lo[0]), float(hi[0]), round(float(at[0]), 4)  # at the end, 3-D length
       (2.0, 5.0, 4.2426)
     """
-    v = _points(vertices, "vertices", 2)
+    v = points3(vertices, "vertices", 2)
     leg, sa, sb, c0, c1, c2 = _pieces(terrain, v)
     with np.errstate(divide="ignore", invalid="ignore"):
         u_vertex = -c1 / (2 * c2)
@@ -357,7 +341,7 @@ def safe_waypoints(terrain: Terrain, curve: np.ndarray, *, d_min: float, d_max: 
       >>> safe_waypoints(t, c, d_min=5, d_max=50, max_deviation=1.0).shape
       (2, 3)
     """
-    c = _points(curve, "curve", 2)
+    c = points3(curve, "curve", 2)
     d_min, d_max = float(d_min), float(d_max)
     if math.isnan(d_min) or math.isnan(d_max) or not d_min < d_max:
         raise ValueError(f"the band needs d_min < d_max, got d_min={d_min!r}, d_max={d_max!r}")

@@ -36,6 +36,7 @@ import jax
 import numpy as np
 
 from jaxpath import geojson
+from jaxpath.checks import points3
 from jaxpath.terrain.geo import Georef
 from jaxpath.terrain.grid import Terrain
 
@@ -268,15 +269,6 @@ def pack(stations: Sequence[Station], terrain: Terrain, *,
 # ------------------------------------------------------------------------------ exact rays
 
 
-def _points(points: Any) -> np.ndarray:
-    p = np.asarray(points, np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"points must be (M, 3), got shape {p.shape}")
-    if not np.isfinite(p).all():
-        raise ValueError("points must be finite")
-    return p
-
-
 def ray_clearance(terrain: Terrain, antenna: Any, points: Any) -> np.ndarray:
     """``(M,)`` exact least height (metres) above the bilinear terrain of each straight
     segment from ``antenna`` ``(3,)`` to ``points`` ``(M, 3)`` (>= 0: in sight, range
@@ -292,7 +284,7 @@ def ray_clearance(terrain: Terrain, antenna: Any, points: Any) -> np.ndarray:
     from jaxpath.export import leg_clearance  # export imports io; keep this module light
 
     a = np.asarray(antenna, np.float64).reshape(3)
-    p = _points(points)
+    p = points3(points)
     out = np.empty(len(p))
     for i in range(0, len(p), _RAYS):
         q = p[i:i + _RAYS]
@@ -326,7 +318,7 @@ def covered(arrays: StationArrays, terrain: Terrain, points: Any, *, lower: Any 
       >>> covered(a, t, [(5, 0, 1.0), (7, 0, 1.0), (5, 0, 0.5)], lower=0.6).tolist()
       [True, False, False]
     """
-    p = _points(points)
+    p = points3(points)
     low = np.broadcast_to(np.asarray(lower, np.float64), (len(p),))
     spare = np.broadcast_to(np.asarray(slack, np.float64), (len(p),))
     live = np.asarray(arrays.live, bool)

@@ -59,6 +59,7 @@ import jax
 import numpy as np
 
 from jaxpath import geojson
+from jaxpath.checks import points3
 from jaxpath.terrain.geo import Georef
 from jaxpath.terrain.grid import Terrain
 
@@ -314,15 +315,6 @@ def area_from_geojson(path: str | os.PathLike[str], terrain: Terrain,
 # ------------------------------------------------------------------------------ coverage
 
 
-def _curve(curve: Any) -> np.ndarray:
-    c = np.asarray(curve, np.float64)
-    if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0:
-        raise ValueError(f"curve must be (S, 3) with S >= 1, got shape {c.shape}")
-    if not np.isfinite(c).all():
-        raise ValueError("curve must be finite")
-    return c
-
-
 def _footprint(footprint: Any) -> float:
     f = float(footprint)
     if not (0.0 < f < math.inf):
@@ -343,7 +335,7 @@ def seen(area: Area, curve: Any, footprint: float, *, terrain: Terrain | None = 
       >>> int(seen(a, [(0.0, 0.0, 5.0)], 1.0).sum())
       3
     """
-    c = _curve(curve)
+    c = points3(curve, "curve")
     r2 = _footprint(footprint) ** 2
     if max_height is not None:
         if terrain is None:

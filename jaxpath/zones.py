@@ -40,6 +40,7 @@ import jax
 import numpy as np
 
 from jaxpath import geojson
+from jaxpath.checks import points3
 from jaxpath.terrain.geo import Georef
 
 __all__ = ["Cylinder", "Prism", "Zone", "ZoneArrays", "clear_of_zones",
@@ -478,7 +479,7 @@ def point_distances(points: Any, zones: Sequence[Zone]) -> np.ndarray:
       >>> point_distances([(0, 13, 0)], [Cylinder((0, 0), 5.0, ceiling=-6.0)]).round(6)
       array([[10.]])
     """
-    p = _points(points)
+    p = points3(points)
     out = np.zeros((len(p), len(zones)))
     for j, z in enumerate(zones):
         lo, hi = _span(z)
@@ -557,18 +558,9 @@ def _prism_segments(a: np.ndarray, b: np.ndarray, z: Prism) -> np.ndarray:
     return np.minimum(over, walls)
 
 
-def _points(points: Any) -> np.ndarray:
-    p = np.asarray(points, np.float64)
-    if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
-        raise ValueError(f"points must be (M, 3) with M >= 1, got shape {p.shape}")
-    if not np.isfinite(p).all():
-        raise ValueError("points must be finite")
-    return p
-
-
 def _segments(points: Any) -> tuple[np.ndarray, np.ndarray]:
     """Segment ends ``(K, 3)``; one point is a zero-length segment."""
-    p = _points(points)
+    p = points3(points)
     return (p, p) if len(p) == 1 else (p[:-1], p[1:])
 
 

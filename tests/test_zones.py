@@ -306,7 +306,7 @@ def test_worst_segment_and_per_segment_deviation():
     assert clear_of_zones([(0, 0, 0)], zs)[0] is False  # one point: inside the cylinder
     with pytest.raises(ValueError, match="deviation must be finite, >= 0"):
         clear_of_zones(legs, zs, deviation=[1.0, 2.0])
-    with pytest.raises(ValueError, match="points must be \\(M, 3\\)"):
+    with pytest.raises(ValueError, match=r"points must have shape \(N, 3\)"):
         clear_of_zones([(0, 0)], zs)
 
 
