@@ -396,7 +396,9 @@ def _mode_help() -> str:
     return (f"'safe'{default['safe']}: jaxpath.presets.SAFE_COST and SAFE_GA, "
             f"{g.offspring_pairs} offspring pairs a generation, {g.strategy} at mutation rate "
             f"{g.mutation_rate} with smooth rate {g.smooth_rate}, {g.ranking} ranking, a "
-            f"{c.margin} margin inside the band; or 'paper'{default['paper']}: "
+            f"{c.margin} margin inside the band (a tenth of the band on terrain files), curve "
+            f"samples at most {c.max_step_cells:g} cells apart, each run's best path polished "
+            f"({g.polish_steps} steps); or 'paper'{default['paper']}: "
             "jaxpath.presets.PAPER_COST and PAPER_GA, the paper's steady-state GA (the "
             "library's defaults). The terrain's setup, the config and the settings flags "
             "override either; the settings below show both modes' defaults")
@@ -412,8 +414,8 @@ def _plan_options() -> list[_Option]:
     return [
         _Option("terrain", ("--terrain",), str,
                 "'hill' (default: the paper's terrain 2), 'midpoint' (terrain 1) or a "
-                "heightmap file (.npy, .npz, .png/.jpg/.bmp, .tif/.tiff) loaded with "
-                "jaxpath.terrain.load", {"metavar": "hill|midpoint|PATH"}),
+                "heightmap file (.npy, .npz, .png/.jpg/.bmp, GeoTIFF .tif/.tiff, SRTM .hgt, "
+                ".asc) read with jaxpath.terrain.read", {"metavar": "hill|midpoint|PATH"}),
         _Option("terrain_seed", ("--terrain-seed",), _nonneg_int,
                 "seed of a generated terrain (default: the paper setup's, "
                 + ", ".join(f"{paper_setup(k).seed} for {k}" for k in _GENERATED) + ")",
@@ -782,11 +784,16 @@ def to_toml(sections: dict[str, dict[str, Any]]) -> str:
 
 def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> None:
     g = p.add_argument_group("terrain and endpoints")
-    run = p.add_argument_group("runs and output")
+    mission = p.add_argument_group("mission: zones, line of sight, sweeping, flight limits")
+    run = p.add_argument_group("runs, output and export")
     for o in _plan_options():
         group = g if o.name in ("terrain", "terrain_seed", "size", "height_range", "spacing",
                                 "height_scale", "source", "destination", "source_lonlat",
-                                "destination_lonlat", "corridor", "altitude") else run
+                                "destination_lonlat", "corridor", "altitude") else (
+            mission if o.name in ("zones", "zone_buffer", "station", "stations", "sight",
+                                  "sight_weight", "sweep", "footprint", "coverage",
+                                  "coverage_weight", "min_turn_radius", "max_climb")
+            else run)
         kw = {"type": o.parse, **o.kwargs}
         if kw.get("action") is not None:
             kw.pop("type", None)
