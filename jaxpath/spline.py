@@ -53,23 +53,7 @@ def basis_matrix(n: int, samples: int) -> np.ndarray:
     Rows sum to one; row 0 is ``e_0`` and the last row ``e_{n-1}`` (the curve is clamped to
     the source and the destination).
     """
-    t = knots(n)
-    u = parameters(samples)
-    # Degree 0 on half-open spans; u = 1 is assigned to the last non-empty span.
-    span = np.clip(np.searchsorted(t, u, side="right") - 1, DEGREE, n - 1)
-    b = np.zeros((samples, n + DEGREE))
-    b[np.arange(samples), span] = 1.0
-    for k in range(1, DEGREE + 1):
-        nxt = np.zeros((samples, n + DEGREE - k))
-        for i in range(n + DEGREE - k):
-            left = t[i + k] - t[i]
-            right = t[i + k + 1] - t[i + 1]
-            if left > 0:
-                nxt[:, i] += (u - t[i]) / left * b[:, i]
-            if right > 0:
-                nxt[:, i] += (t[i + k + 1] - u) / right * b[:, i + 1]
-        b = nxt
-    return b
+    return _basis_of_degree(knots(n), parameters(samples), DEGREE)
 
 
 def greville(n: int) -> np.ndarray:
