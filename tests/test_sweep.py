@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from compiles import count_compiles
+from polygons import winding
 from scipy.interpolate import RegularGridInterpolator
 from utm import UTM
 
@@ -43,16 +44,6 @@ L_SHAPE = [(5.3, 4.6), (40.2, 6.1), (39.4, 20.3), (21.7, 19.2), (22.6, 41.4), (6
 
 
 # ------------------------------------------------------------------------------ references
-
-
-def _winding(q: np.ndarray, ring) -> np.ndarray:
-    """``(M,)`` inside test of points ``q`` ``(M, 2)`` by the winding number (summed signed
-    angles), apart from the package's even-odd ray test."""
-    v = np.asarray(ring, np.float64)
-    a = v[None, :, :] - q[:, None, :]
-    b = np.roll(v, -1, axis=0)[None, :, :] - q[:, None, :]
-    ang = np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], np.sum(a * b, axis=-1))
-    return np.abs(ang.sum(axis=1)) > np.pi
 
 
 def _edge_distance(q: np.ndarray, ring) -> np.ndarray:
@@ -149,13 +140,13 @@ def test_area_from_polygons_against_a_winding_number_test():
     other = [(40.3, 45.1), (55.7, 44.3), (54.9, 56.3), (41.2, 57.7)]
     for ring in (outer, hole, other):  # no centre on an edge: the rules agree elsewhere
         assert _edge_distance(q, ring).min() > 1e-3
-    want = (_winding(q, outer) & ~_winding(q, hole)) | _winding(q, other)
+    want = (winding(q, outer) & ~winding(q, hole)) | winding(q, other)
     a = area_from_polygons([[outer, hole], [other]], t)
     assert a.count == want.sum() > 300
     np.testing.assert_array_equal(_sorted(a.cells()), _sorted(q[want]))
     # A polygon that meets no cell centre adds none; a ring of two points is refused.
     assert area_from_polygons([[outer], [[(900, 900), (901, 900), (900, 901)]]], t).count == (
-        _winding(q, outer).sum())
+        winding(q, outer).sum())
     with pytest.raises(ValueError, match="polygon 0, ring 0: a ring needs at least 3"):
         area_from_polygons([[[(0, 0), (1, 1)]]], t)
 
@@ -185,8 +176,8 @@ def test_geojson_in_the_local_frame(tmp_path):
                                                                (2.5, 46.5)])]])]}
     a = area_from_geojson(_write(tmp_path, doc), FLAT)
     q = _grid_centres(FLAT)
-    want = ((_winding(q, L_SHAPE) & ~_winding(q, hole)) | _winding(q, square)
-            | _winding(q, [(1.5, 44.5), (3.5, 44.5), (2.5, 46.5)]))
+    want = ((winding(q, L_SHAPE) & ~winding(q, hole)) | winding(q, square)
+            | winding(q, [(1.5, 44.5), (3.5, 44.5), (2.5, 46.5)]))
     np.testing.assert_array_equal(_sorted(a.cells()), _sorted(q[want]))
     one = area_from_geojson(_write(tmp_path, _feature("Polygon", [_closed(square)]), "one.json"),
                             FLAT)
@@ -204,7 +195,7 @@ def test_geojson_lonlat_through_a_georeference(tmp_path):
     lon, lat = geo.lonlat(local[:, 0], local[:, 1])
     path = _write(tmp_path, _feature("Polygon", [_closed(np.column_stack([lon, lat]))]))
     a = area_from_geojson(path, t, georef=geo)
-    want = _winding(q, local)
+    want = winding(q, local)
     assert a.count == want.sum() > 400
     np.testing.assert_array_equal(_sorted(a.cells()), _sorted(q[want]))
     # Read without the georeference, the same file is in degrees: a speck near (9, 45),

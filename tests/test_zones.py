@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from compiles import count_compiles
+from polygons import edge_distance, winding
 from utm import UTM
 
 import jaxpath
@@ -37,27 +38,6 @@ L_SHAPE = [(0, 0), (20, 0), (20, 10), (10, 10), (10, 20), (0, 20)]  # non-convex
 # ------------------------------------------------------------------------------ references
 
 
-def _winding(q: np.ndarray, ring) -> np.ndarray:
-    """``(M,)`` inside test of points ``q`` ``(M, 2)`` by the winding number (summed signed
-    angles), apart from the package's even-odd ray test."""
-    v = np.asarray(ring, np.float64)
-    a = v[None, :, :] - q[:, None, :]
-    b = np.roll(v, -1, axis=0)[None, :, :] - q[:, None, :]
-    ang = np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], np.sum(a * b, axis=-1))
-    return np.abs(ang.sum(axis=1)) > np.pi
-
-
-def _edge_distance(q: np.ndarray, ring) -> np.ndarray:
-    """``(M,)`` plane distance from points ``q`` to the ring's boundary, edge by edge."""
-    v = np.asarray(ring, np.float64)
-    best = np.full(len(q), np.inf)
-    for i in range(len(v)):
-        a, b = v[i], v[(i + 1) % len(v)]
-        t = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(q - (a + t[:, None] * (b - a)), axis=1))
-    return best
-
-
 def _span(z) -> tuple[float, float]:
     return (-np.inf if z.floor is None else z.floor, np.inf if z.ceiling is None else z.ceiling)
 
@@ -70,7 +50,7 @@ def _ref_distance(p: np.ndarray, z) -> np.ndarray:
     if isinstance(z, Cylinder):
         plane = np.maximum(0.0, np.hypot(*(q - z.centre).T) - z.radius)
     else:
-        plane = np.where(_winding(q, z.vertices), 0.0, _edge_distance(q, z.vertices))
+        plane = np.where(winding(q, z.vertices), 0.0, edge_distance(q, z.vertices))
     return np.hypot(plane, gap)
 
 
@@ -84,8 +64,8 @@ def _ref_depth(p: np.ndarray, zones) -> np.ndarray:
                 continue
             if isinstance(z, Cylinder):
                 plane = z.radius - math.hypot(x - z.centre[0], y - z.centre[1])
-            elif _winding(np.array([[x, y]]), z.vertices)[0]:
-                plane = _edge_distance(np.array([[x, y]]), z.vertices)[0]
+            elif winding(np.array([[x, y]]), z.vertices)[0]:
+                plane = edge_distance(np.array([[x, y]]), z.vertices)[0]
             else:
                 continue
             out[m] = max(out[m], max(0.0, min(plane, zz - lo, hi - zz)))
