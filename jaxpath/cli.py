@@ -939,48 +939,85 @@ NO_SAFE_PATH = 3
 """``jaxpath plan``'s exit status when no run's best path passes the dense re-check."""
 
 
-def failure_report(cs, result, best: int) -> str:
-    """One line saying how run ``best``'s path fails (from its certificate and dense check)
-    and what would help."""
+def _along(v: float, unit: str) -> str:
+    """A distance along the path, in km from 1 km where ``unit`` is metres."""
+    if unit == "m" and abs(v) >= 1000:
+        return f"{v / 1000:.3g} km"
+    return f"{v:.4g} {unit}".rstrip()
+
+
+def failure_report(cs, result, best: int, unit: str = "") -> str:
+    """One line naming each way run ``best``'s path fails (its certificate, its terms'
+    certificates and its dense check, with the measured figure against the limit) and what
+    would help. ``unit``: the terrain's length unit in the text ("m" on a georeferenced DEM,
+    "" otherwise).
+
+    Example: ``no safe path found: best run (seed 1) dips 10.2 m below the ground at 11.1 km
+    along the path; turns at a radius of 395 m (--min-turn-radius 20000 m); try ...``
+    """
     import numpy as np
+
+    from jaxpath.costs.limits import Climb, TurnRadius, curvature, flight_path_angle
 
     c = result.certificate
     lo, hi, bound = c.clearance_min[best], c.clearance_max[best], c.bound[best]
-    seed = int(result.seeds[best])
+    u = f" {unit}" if unit else ""
+    faults: list[str] = []
+    advice: list[str] = []
     if lo <= 0:
-        what = (f"best run (seed {seed}) dips {-lo:.4g} below the ground at {c.at_min[best]:.4g} "
-                "along the path")
-        advice = "more control points (--max-points), more --generations, or a higher band"
+        faults.append(f"dips {-lo:.4g}{u} below the ground at {_along(c.at_min[best], unit)} "
+                      "along the path")
+        advice += ["more control points (--max-points)", "a higher band"]
     elif lo < cs.d_min:
-        what = (f"best run (seed {seed}) comes within {lo:.4g} of the ground (d_min "
-                f"{cs.d_min:g}) at {c.at_min[best]:.4g} along the path")
-        advice = "more control points (--max-points), more --generations, or a smaller --d-min"
-    elif hi > cs.d_max:
-        what = (f"best run (seed {seed}) flies {hi - cs.d_max:.4g} above the band (d_max "
-                f"{cs.d_max:g}) at {c.at_max[best]:.4g} along the path")
-        advice = "a wider band (--d-max), more control points (--max-points) or --generations"
-    elif not c.checks[best]:
-        n = int(result.best_counts[best])
+        faults.append(f"comes within {lo:.4g}{u} of the ground (d_min {cs.d_min:g}) at "
+                      f"{_along(c.at_min[best], unit)} along the path")
+        advice += ["more control points (--max-points)", "a smaller --d-min"]
+    if hi > cs.d_max:
+        faults.append(f"flies {hi - cs.d_max:.4g}{u} above the band (d_max {cs.d_max:g}) at "
+                      f"{_along(c.at_max[best], unit)} along the path")
+        advice += ["a wider band (--d-max)", "more control points (--max-points)"]
+    if not faults and not c.certified[best] and c.checks[best]:
+        faults.append(f"stays in the band at all {c.samples} checked samples, but between "
+                      f"them its clearance is only certified within {bound:.3g}{u} of them "
+                      f"({lo - bound:.4g} to {hi + bound:.4g})")
+        advice += ["a larger --margin", "a wider band"]
+    pts = result.best_points[best:best + 1]
+    n = np.asarray(result.best_counts[best:best + 1])
+    if not c.checks[best]:
         failed = [t.name for t in cs.terms() if t.constraint and hasattr(t, "certify")
-                  and not t.certify(result.best_points[best:best + 1], np.array([n]))[0]]
-        what = (f"best run (seed {seed}) keeps its clearance in the band but its whole curve "
-                f"is not certified for {', '.join(failed) or 'its constraints'}")
-        advice = ("a larger --zone-buffer, " if "no_fly" in failed else "") + (
-            "another --station or a higher antenna, " if "sight" in failed else "") + (
-            "more --generations")
-    elif not c.certified[best]:
-        what = (f"best run (seed {seed}) stays in the band at all {c.samples} checked samples, "
-                f"but between them its clearance is only certified within {bound:.3g} of "
-                f"them ({lo - bound:.4g} to {hi + bound:.4g})")
-        advice = "a larger --margin or a wider band"
-    else:
-        broken = [n for n, ok in zip(result.constraint_names, result.dense_satisfied[best],
-                                     strict=True) if not ok]
-        what = (f"best run (seed {seed}) has a certified clearance but breaks "
-                f"{', '.join(broken)} on the dense check")
-        advice = ("a smaller --min-angle" if broken == ["turning"]
-                  else "more control points (--max-points) or --generations")
-    return f"no safe path found: {what}; try {advice}"
+                  and not t.certify(pts, n)[0]]
+        faults.append(f"is not certified over its whole curve for "
+                      f"{', '.join(failed) or 'its constraints'}")
+        advice += ((["a larger --zone-buffer"] if "no_fly" in failed else [])
+                   + (["another --station or a higher antenna"] if "sight" in failed else []))
+    broken = {name for name, ok in zip(result.constraint_names, result.dense_satisfied[best],
+                                       strict=True) if not ok}
+    shapes = (cs.min_points, cs.max_points, result.dense_samples)
+    for t in cs.terms():
+        if t.name not in broken:
+            continue
+        if isinstance(t, TurnRadius):
+            kappa = float(np.max(np.asarray(curvature(pts, n, *shapes))))
+            turn = (f"turns at a radius of {1.0 / kappa:.4g}{u}" if math.isfinite(kappa)
+                    else "stops and turns on the spot (stacked control points)")
+            faults.append(f"{turn} (--min-turn-radius {t.min_radius:g}{u})")
+            advice.append("a smaller --min-turn-radius")
+        elif isinstance(t, Climb):
+            gamma = np.degrees(np.asarray(flight_path_angle(pts, n, *shapes)))
+            descent = t.max_climb_deg if t.max_descent_deg is None else t.max_descent_deg
+            faults.append(f"climbs at up to {gamma.max():.3g} and descends at up to "
+                          f"{-gamma.min():.3g} degrees (--max-climb {t.max_climb_deg:g}, "
+                          f"descent {descent:g})")
+            advice.append("a larger --max-climb")
+        elif t.name == "turning":
+            faults.append(f"turns more sharply than --min-angle {cs.min_angle_deg:g} allows")
+            advice.append("a smaller --min-angle")
+        elif t.name not in ("collision", "clearance") or not faults:
+            faults.append(f"breaks {t.name} on the dense check")
+    advice.append("more --generations")
+    seed = int(result.seeds[best])
+    return (f"no safe path found: best run (seed {seed}) {'; '.join(faults)}; try "
+            f"{', '.join(dict.fromkeys(advice))}")
 
 
 def _choose_chunk(generations: int, chunk: int | None, progress: bool) -> int | None:
@@ -1355,7 +1392,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     if export_note:
         lines.append(export_note)
     if n_safe == 0:
-        lines.append(failure_report(cs, result, best))
+        lines.append(failure_report(cs, result, best, "m" if georef is not None else ""))
     print("\n".join(lines))
     if warning:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)

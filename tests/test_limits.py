@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 
 import jax
 import numpy as np
@@ -322,3 +323,23 @@ def test_a_climb_limit_makes_the_plan_climb_gently():
         jaxpath.run(FLAT, SRC, DST, PLAN_COST.replace(extra_terms=(Climb(max_climb_deg=30.0),)),
                     PLAN_GA, SEEDS)
     assert compiled == []
+
+
+def test_the_failure_report_names_each_limit_with_its_measured_figure():
+    # After 5 generations no path is straight enough for a 10,000 km turn radius, and none
+    # climbs the 28 up at 1 degree: the report names both, with scipy's figures.
+    from jaxpath.cli import failure_report
+
+    cs = PLAN_COST.replace(extra_terms=(TurnRadius(min_radius=1e7), Climb(max_climb_deg=1.0)))
+    r = jaxpath.run(FLAT, SRC, DST, cs, PLAN_GA.replace(generations=5, polish_steps=0),
+                    SEEDS[:1])
+    assert not r.dense_satisfied[0, -2:].any()
+    line = failure_report(cs, r, 0, "m")
+    assert line.startswith("no safe path found: best run (seed 0) ")
+    kappa, gamma = ref_limits(r.best_points[:1], r.best_counts[:1], r.dense_samples)
+    radius = float(re.search(r"turns at a radius of ([\d.e+]+) m", line).group(1))
+    assert radius == pytest.approx(1.0 / kappa.max(), rel=2e-3)
+    climb = float(re.search(r"climbs at up to ([\d.]+)", line).group(1))
+    assert climb == pytest.approx(np.degrees(gamma.max()), rel=2e-3)
+    assert "(--min-turn-radius 1e+07 m)" in line and "--max-climb 1, descent 1" in line
+    assert "a smaller --min-turn-radius" in line and "a larger --max-climb" in line
