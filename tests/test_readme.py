@@ -1,6 +1,7 @@
-"""The README's examples run as written.
+"""The README's examples, and those of the user's guides it links (docs/missions.md), run as
+written.
 
-Every fenced ```python block of README.md is executed, in the order of the file, in ONE
+Every fenced ```python block of a document is executed, in the order of the file, in ONE
 shared namespace (a fresh module for the test), as a reader pasting them one after another
 would: the "Adding a cost term" example continues the "Using it from Python" one (it reuses
 its terrain, endpoints and GA settings). A block that must not run (the multi-process
@@ -16,7 +17,11 @@ import sys
 import types
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+GUIDES = (README, ROOT / "docs" / "missions.md")  # the documents whose examples run
 PYTHON_BLOCK = re.compile(r"^```python[ \t]*\n(.*?)^```[ \t]*$", re.DOTALL | re.MULTILINE)
 CI_LINE = 'pip install -e ".[dev]" && pytest'  # what .ci/run runs, verbatim
 
@@ -32,19 +37,21 @@ def test_readme_quick_start_and_paths():
     assert CI_LINE in quick.splitlines(), "Quick start must keep the CI line verbatim"
     # The project stands alone: no paths outside the repository (the strings are built here
     # so that a search of the repository for them finds none).
-    for bad in ("../" + "shared", "/" + "work/"):
-        assert bad not in text, bad
+    for doc in GUIDES:
+        for bad in ("../" + "shared", "/" + "work/"):
+            assert bad not in doc.read_text(encoding="utf-8"), (doc.name, bad)
 
 
-def test_readme_examples_run(tmp_path, monkeypatch):
-    blocks = python_blocks(README.read_text(encoding="utf-8"))
-    assert len(blocks) >= 2, "expected the Python and the cost-term examples"
+@pytest.mark.parametrize("doc", GUIDES, ids=lambda p: p.name)
+def test_examples_run(doc, tmp_path, monkeypatch):
+    blocks = python_blocks(doc.read_text(encoding="utf-8"))
+    assert len(blocks) >= (2 if doc == README else 1), "expected the documented examples"
     monkeypatch.chdir(tmp_path)
     # A real module, so that classes defined in the examples (dataclasses, pytrees) have one.
-    module = types.ModuleType("readme_examples")
-    module.__file__ = str(README)
+    module = types.ModuleType(f"examples_{doc.stem}")
+    module.__file__ = str(doc)
     monkeypatch.setitem(sys.modules, module.__name__, module)
     for line, source in blocks:
-        # Pad with blank lines so that a traceback names the README's own line numbers.
-        code = compile("\n" * (line - 1) + source, str(README), "exec")
+        # Pad with blank lines so that a traceback names the document's own line numbers.
+        code = compile("\n" * (line - 1) + source, str(doc), "exec")
         exec(code, module.__dict__)
