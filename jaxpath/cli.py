@@ -1211,6 +1211,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                                           if f.section == "cost" and f.dest in given}
         cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
     zones = _read_zones(plan, setup, source, destination)
+    zone_buffer = None
     if zones:
         from jaxpath.costs.zones import no_fly
 
@@ -1218,6 +1219,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         if not (math.isfinite(buffer) and buffer >= 0):
             raise CLIError(f"--zone-buffer must be a finite number >= 0, got {buffer}")
         cs = cs.replace(extra_terms=cs.extra_terms + (no_fly(zones, buffer=buffer),))
+        zone_buffer = buffer
     stations = _read_stations(plan, setup, terrain)
     if stations:
         from jaxpath.costs.sight import sight
@@ -1293,9 +1295,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     initial = None
     if sweep is not None:  # a sweep starts from its lawn-mower path
         initial = [sweep[1]]
-    elif seed_path:  # with zones, one detour around them on either side
-        initial = [terrain_following(terrain, source, destination, cs, zones=zones, side=side)
-                   for side in ((1.0, -1.0) if zones else (1.0,))]
+    elif seed_path:  # with zones, detours left, right and on the nearer side of each
+        initial = [terrain_following(terrain, source, destination, cs, zones=zones, side=side,
+                                     buffer=zone_buffer)
+                   for side in ((1.0, -1.0, 0.0) if zones else (1.0,))]
     result = jaxpath.run(terrain, source, destination, cs, gs, seeds=seeds,
                          chunk=chunk, progress=plan["progress"], initial_paths=initial)
     best = best_run(result)

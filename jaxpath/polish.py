@@ -14,7 +14,9 @@ z_s - h(x_s, y_s)`` over the bilinear terrain, ``length`` the sum of the sample 
 ``ds`` its mean. The second part is the clearance term's f21 (:mod:`jaxpath.costs.clearance`:
 ``d_min`` from the grid points within ``neighbourhood`` cells of the one nearest below),
 which the dense re-check applies: ``fade`` weighs each grid point by how far inside that
-neighbourhood it lies, so the objective does not jump as points come into view. The source
+neighbourhood it lies, so the objective does not jump as points come into view. With
+``zones`` (a no-fly term's zones and buffer), the sum also holds ``(depth_s / band)**2``, each
+sample's depth in the zones grown by ``buffer + margin``. The source
 and the destination (rows 0 and ``counts - 1``) stay where they are, padding rows are
 untouched, x and y stay over the terrain. All B paths run as one compiled program (their
 objectives are independent, so one Adam over their sum is B separate Adams), the steps as
@@ -22,7 +24,8 @@ one ``lax.scan``; only the shapes, ``steps`` and ``neighbourhood`` compile, ever
 traced.
 
 It returns, per path, the shortest iterate whose samples all lie inside the band narrowed
-by half the margin, ``[d_min + margin / 2, d_max - margin / 2]``, and as far from the grid
+by half the margin, ``[d_min + margin / 2, d_max - margin / 2]``, keep ``buffer`` from the
+zones, and as far from the grid
 points the dense re-check's f21 sees from anywhere between two samples (the input when no
 iterate is): a polished path is never longer than a sample-feasible input. Samples
 are not the curve: **the caller keeps a polished path only where it is certified**
@@ -46,6 +49,7 @@ from __future__ import annotations
 import functools
 import math
 import numbers
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -54,7 +58,9 @@ import optax
 
 from jaxpath import spline
 from jaxpath.backend import jit
+from jaxpath.costs.zones import depth
 from jaxpath.terrain import Terrain, grid_coords, height_at
+from jaxpath.zones import ZoneArrays
 
 __all__ = ["LR_CELLS", "MARGIN_BAND", "SAMPLES_PER_CELL", "WEIGHT",
            "curve_length", "polish", "polish_samples"]
@@ -71,9 +77,11 @@ WEIGHT = 1e3
 the polished paths 0.4-0.8% longer than the reference, 1e4 0.7-1.0%)."""
 LR_CELLS = 0.25
 """Default Adam learning rate, in grid cells (the smaller spacing)."""
-MARGIN_BAND = 0.05
-"""Default margin on each side, as a fraction of the band ``d_max - d_min``: the
-certificate's default tolerance."""
+MARGIN_BAND = 0.1
+"""Default margin on each side, as a fraction of the band ``d_max - d_min``: twice the
+certificate's default tolerance, so that the accepted iterates (at least half the margin
+inside) keep the certificate's bound from the band (with a twentieth, polished paths on
+Jacksboro ended 3 m inside it and failed the certificate)."""
 FADE = (-0.25, 0.25)
 """The penalty weighs a grid point 1 up to ``neighbourhood + 1/2 + FADE[0]`` cells
 (Chebyshev) from a sample, falling linearly to 0 at ``neighbourhood + 1/2 + FADE[1]``."""
@@ -215,9 +223,11 @@ def _extent(terrain: Terrain, batched: bool) -> tuple[jax.Array, jax.Array]:
 
 @functools.partial(jit, static_argnames=("steps", "neighbourhood", "batched"))
 def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learning_rate,
-            weight, z_limits, *, steps: int, neighbourhood: int, batched: bool):
+            weight, z_limits, zones, zone_buffers, *, steps: int, neighbourhood: int,
+            batched: bool):
     """The compiled polish of :func:`polish` (validated inputs; ``table`` the padded bases
-    ``(K, M, S)``, ``reach`` ``(B,)`` half the sample spacing in cells, ``z_limits`` ``(2,)``)."""
+    ``(K, M, S)``, ``reach`` ``(B,)`` half the sample spacing in cells, ``z_limits`` ``(2,)``,
+    ``zones`` a tuple of :class:`~jaxpath.zones.ZoneArrays` with ``zone_buffers`` ``(Z,)``)."""
     b, m, _ = points.shape
     samples = table.shape[-1]
     basis = table[counts - (spline.DEGREE + 1)]  # (B, M, S)
@@ -237,10 +247,16 @@ def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learnin
         ds = jax.lax.stop_gradient(length) / (samples - 1)  # the penalty is a line integral
         square = (jnp.sum(jnp.square(v / band), axis=-1)
                   + jnp.sum(fade * jnp.square(u / band), axis=(-3, -2, -1)))
+        clear = jnp.ones(g.shape, bool)
+        for k, zs in enumerate(zones):  # each zone set grown by its buffer and the margin
+            square = square + jnp.sum(jnp.square(
+                depth(zs, c[0], c[1], c[2], zone_buffers[k] + margin) / band), axis=-1)
+            clear = clear & (depth(zs, c[0], c[1], c[2], zone_buffers[k]) <= 0.0)
         penalty = weight * ds * square
         near = jnp.min(jnp.where(seen, dist, jnp.inf), axis=(-2, -1))
         low = jnp.minimum(g, near)
-        inside = jnp.all((low >= d_min + 0.5 * margin) & (g <= d_max - 0.5 * margin), axis=-1)
+        inside = jnp.all((low >= d_min + 0.5 * margin) & (g <= d_max - 0.5 * margin) & clear,
+                         axis=-1)
         return jnp.sum(length + penalty), (length, inside)
 
     schedule = optax.cosine_decay_schedule(learning_rate, steps)
@@ -273,7 +289,8 @@ def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learnin
 def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, steps: int = 200,
            learning_rate: float | None = None, samples: int | None = None,
            margin: float | None = None, weight: float | None = None, neighbourhood: int = 1,
-           z_limits: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+           z_limits: tuple[float, float] | None = None,
+           zones: Sequence[tuple[ZoneArrays, float]] = ()) -> tuple[np.ndarray, np.ndarray]:
     """Shorten B padded paths inside the band ``[d_min, d_max]`` (see the module docstring).
 
     Args:
@@ -288,13 +305,20 @@ def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, step
       samples: curve samples per path (static; default :func:`polish_samples`: 4 per cell of
         the longest control polygon, a multiple of 256).
       margin: how far inside the band the penalty starts on each side, terrain units
-        (default a twentieth of ``d_max - d_min``), ``d_min + margin < d_max - margin``.
+        (default :data:`MARGIN_BAND`: a tenth of ``d_max - d_min``), ``d_min + margin <
+        d_max - margin``.
       weight: the band penalty's weight (default :data:`WEIGHT`), > 0.
       neighbourhood: the clearance term's f21 radius r in cells (default 1, as
         :class:`~jaxpath.CostSettings`; static): every sample also keeps ``d_min + margin``
         from the grid points within r cells, so the dense re-check's f21 passes.
       z_limits: ``(z_floor, z_ceiling)`` the control points' z stays in (the flight box's,
         :func:`jaxpath.mission.box`); default None: no limit but the band.
+      zones: ``(packed zones, buffer)`` pairs (:func:`jaxpath.zones.pack`, metres >= 0; a
+        :class:`~jaxpath.costs.zones.NoFly` term's ``zones`` and ``buffer``): the penalty
+        adds each sample's depth in the zones grown by ``buffer + margin``, squared over the
+        band, and an iterate counts only where every sample keeps ``buffer`` from them (the
+        GA's constraint; the certificate then checks the whole curve). Traced: other zones of
+        the same capacities compile nothing. Default none.
 
     Returns:
       ``(points (B, max_points, 3) float32, counts (B,) int32)``: per path the shortest
@@ -319,13 +343,15 @@ def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, step
                          f"{2 * neighbourhood + 2} points a side, got "
                          f"{np.shape(terrain.heights)[-2:]}")
     z_lim = _check_z_limits(z_limits)
+    zone_sets, zone_buffers = _check_zones(zones)
     samples = (polish_samples(terrain, pts, cnt) if samples is None
                else _integer("samples", samples, 16))
     reach = _reach(terrain, pts, cnt, samples)
     table = spline.basis_table_t(spline.DEGREE + 1, pts.shape[1], samples)
     numbers = (np.float32(v) for v in (d_min, d_max, margin, lr, weight))
     out = _polish(terrain, jnp.asarray(pts), jnp.asarray(cnt), jnp.asarray(table),
-                  jnp.asarray(reach), *numbers, jnp.asarray(z_lim), steps=steps,
+                  jnp.asarray(reach), *numbers, jnp.asarray(z_lim), zone_sets,
+                  jnp.asarray(zone_buffers), steps=steps,
                   neighbourhood=neighbourhood, batched=batched)
     return np.asarray(out), cnt.copy()
 
@@ -341,6 +367,23 @@ def _check_band(d_min, d_max, margin) -> tuple[float, float, float]:
         raise ValueError(f"margin={margin!r} must be >= 0 and leave a band: d_min + margin < "
                          f"d_max - margin (d_min={d_min}, d_max={d_max})")
     return d_min, d_max, margin
+
+
+def _check_zones(zones) -> tuple[tuple[ZoneArrays, ...], np.ndarray]:
+    """The zone sets and ``(Z,)`` float32 buffers of ``zones`` (``(ZoneArrays, buffer)``
+    pairs)."""
+    sets, buffers = [], []
+    for i, pair in enumerate(zones):
+        if not (isinstance(pair, tuple) and len(pair) == 2
+                and isinstance(pair[0], ZoneArrays)):
+            raise ValueError(f"zones[{i}]={pair!r} must be a (ZoneArrays, buffer) pair "
+                             "(jaxpath.zones.pack)")
+        buffer = _number(f"zones[{i}] buffer", pair[1])
+        if buffer < 0:
+            raise ValueError(f"zones[{i}] buffer={pair[1]!r} must be >= 0")
+        sets.append(pair[0])
+        buffers.append(buffer)
+    return tuple(sets), np.asarray(buffers, np.float32)
 
 
 def _check_z_limits(z_limits) -> np.ndarray:

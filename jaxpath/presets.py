@@ -45,6 +45,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
+from jaxpath import spline
 from jaxpath import terrain as _terrain
 from jaxpath.costs import CostSettings
 from jaxpath.ga import GASettings
@@ -340,60 +341,216 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
 
 def terrain_following(terrain, source, destination, cs: CostSettings,
                       points: int | None = None, *, zones: Sequence = (),
-                      side: float = 1.0) -> np.ndarray:
-    """A path to seed the GA with: ``(points, 3)`` control points along the straight line
-    from ``source`` to ``destination``, each at the middle of the band above the highest
-    ground within half a point spacing of it (so the clamped spline, a local average of its
-    control points, keeps above the ridges between them).
+                      side: float = 1.0, buffer: float | None = None) -> np.ndarray:
+    """A path to seed the GA with: ``(points, 3)`` control points from ``source`` to
+    ``destination`` whose curve keeps out of ``zones`` and, where the terrain allows it,
+    inside the band narrowed by the margin.
 
-    ``zones`` (:mod:`jaxpath.zones`): points that fall within a zone's reach (a cylinder's
-    radius, a prism's circumscribed circle about its vertices' mean, plus ``cs.margin`` and
-    a cell) are moved sideways out of it, to the left of the line for ``side > 0``, to the
-    right for ``side < 0``; seed one path each way. ``points``: default three quarters of
-    ``cs.max_points`` (room for the GA's insertions), at least ``cs.min_points``. Pass the
-    paths as ``jaxpath.run(..., initial_paths=[...])``.
+    The route in plan (:func:`detour_route`): the straight line, bent around each zone
+    (:mod:`jaxpath.zones`; a prism by its circumscribed circle about its vertices' mean) on
+    an arc of a circle ``buffer + cell`` wider than it, to the left of the line for
+    ``side > 0``, to the right for ``side < 0``, on the side the line already passes for
+    ``side == 0``; seed one path each way. The control points lie evenly along it, and the
+    arcs are widened until the clamped spline (which cuts the arcs' corners) keeps
+    ``buffer + cell / 2`` from every zone. The heights (:func:`band_heights`): least squares
+    to the band's middle on a dense curve, reweighted until the curve's height above the
+    ground, and its distance to the grid points the clearance term's f21 sees, lie inside
+    ``[d_min + margin, d_max - margin]`` (where one control point per ``points`` cannot
+    follow the ground, the least-violating fit).
+
+    ``points``: default three quarters of ``cs.max_points`` (room for the GA's insertions),
+    at least ``cs.min_points``. ``buffer``: how far out of the zones (metres; default
+    ``cs.margin``, the command line's ``--zone-buffer``). Pass the paths as
+    ``jaxpath.run(..., initial_paths=[...])``.
 
     Example:
       >>> from jaxpath.terrain import Terrain
       >>> t = Terrain.from_array(np.zeros((40, 40)))
       >>> p = terrain_following(t, (2, 2, 15), (37, 37, 15), SAFE_COST)
-      >>> p.shape, float(p[1, 2])
+      >>> p.shape, round(float(p[6, 2]), 1)  # the band narrowed by the margin: 7.5..27.5
       ((12, 3), 17.5)
     """
     n = points if points is not None else max(cs.min_points, (3 * cs.max_points) // 4)
     if not cs.min_points <= n <= cs.max_points:
         raise ValueError(f"points={n} must lie in [min_points={cs.min_points}, "
                          f"max_points={cs.max_points}]")
+    buffer = float(cs.margin if buffer is None else buffer)
+    if not (math.isfinite(buffer) and buffer >= 0):
+        raise ValueError(f"buffer={buffer!r} must be a finite number >= 0")
     a, b = np.asarray(source, np.float64), np.asarray(destination, np.float64)
-    s = np.linspace(0.0, 1.0, n)
-    xy = a[:2] + s[:, None] * (b[:2] - a[:2])
-    along = (b[:2] - a[:2]) / max(float(np.linalg.norm(b[:2] - a[:2])), 1e-12)
-    left = np.array([-along[1], along[0]]) * (1.0 if side > 0 else -1.0)
-    cell = float(np.min(np.asarray(terrain.spacing, np.float64)))
-    for z in zones:  # out of each zone's reach, sideways
-        if hasattr(z, "radius"):
-            centre, reach = np.asarray(z.centre, np.float64), z.radius
-        else:
-            v = np.asarray(z.vertices, np.float64)
-            centre = v.mean(axis=0)
-            reach = float(np.linalg.norm(v - centre, axis=1).max())
-        reach += cs.margin + cell
-        d = xy - centre
-        off = d @ left  # sideways offset from the centre
-        ahead = d @ along
-        inside = (ahead**2 + off**2 < reach**2) & (s > 0) & (s < 1)
-        need = np.sqrt(np.maximum(reach**2 - ahead**2, 0.0))
-        xy[inside] += ((need - off)[inside, None]) * left
-    # The highest ground within half a spacing either side, along the (bent) polygon.
-    mid = np.vstack([xy[:1], 0.5 * (xy[1:] + xy[:-1]), xy[-1:]])
-    t = np.linspace(0.0, 1.0, 9)[:, None, None]
-    before = mid[:-1] + t * (xy - mid[:-1])
-    after = xy + t * (mid[1:] - xy)
-    probe = np.concatenate([before, after])  # (18, n, 2)
-    ground = terrain.height(probe[..., 0], probe[..., 1]).max(axis=0)
-    path = np.column_stack([xy, ground + 0.5 * (cs.d_min + cs.d_max)])
+    discs = _discs(zones)
+    tries = [n] if points is not None else sorted({n, *np.linspace(
+        n, cs.max_points, SEED_COUNT_TRIES).round().astype(int).tolist()})
+    best, worst = None, np.inf
+    for k in tries:  # more points where k cannot follow the ground
+        xy = _plan_points(terrain, a[:2], b[:2], discs, k, buffer, side)
+        z, out = band_heights(terrain, xy, a[2], b[2], cs.d_min + cs.margin,
+                              cs.d_max - cs.margin, neighbourhood=cs.neighbourhood)
+        if out < worst:
+            best, worst = (xy, z), out
+        if out == 0.0:
+            break
+    xy, z = best
+    path = np.column_stack([xy, z])
     path[0], path[-1] = a, b
     return path
+
+
+#: The seed's dense curve: samples per control point (:func:`terrain_following`), the
+#: tries at widening its arcs, and the reweighting rounds of :func:`band_heights`.
+SEED_SAMPLES_PER_POINT = 40
+SEED_WIDEN_TRIES = 8
+SEED_FIT_ROUNDS = 60
+SEED_COUNT_TRIES = 4
+
+
+def _plan_points(terrain, a: np.ndarray, b: np.ndarray, discs: np.ndarray, n: int,
+                 buffer: float, side: float) -> np.ndarray:
+    """``(n, 2)`` control points evenly along :func:`detour_route`, its arcs widened until
+    the clamped spline keeps ``buffer + cell / 2`` from every disc (see
+    :func:`terrain_following`)."""
+    cell = float(np.min(np.asarray(terrain.spacing, np.float64)))
+    need = discs[:, 2] + buffer + 0.5 * cell  # how far the curve keeps from each centre
+    basis = spline.basis_matrix(n, SEED_SAMPLES_PER_POINT * n)
+    grow = np.full(len(discs), buffer + cell)
+    for _ in range(SEED_WIDEN_TRIES):
+        route = detour_route(a, b, np.column_stack([discs[:, :2], discs[:, 2] + grow]),
+                             side=side)
+        xy = _along(route, n)
+        xy[0], xy[-1] = a, b
+        if not len(discs):
+            break
+        c = basis @ xy
+        gap = np.hypot(c[:, None, 0] - discs[:, 0], c[:, None, 1] - discs[:, 1]).min(axis=0)
+        short = need - gap
+        if (short <= 0).all():
+            break
+        grow += np.maximum(short, 0.0) * 1.5 + (short > 0) * 0.1 * cell
+    return xy
+
+
+def _discs(zones: Sequence) -> np.ndarray:
+    """``(Z, 3)`` ``(x, y, radius)``: each zone's circle in plan (a prism's circumscribed
+    circle about its vertices' mean)."""
+    out = []
+    for z in zones:
+        if hasattr(z, "radius"):
+            out.append((*map(float, z.centre), float(z.radius)))
+        else:
+            v = np.asarray(z.vertices, np.float64)
+            c = v.mean(axis=0)
+            out.append((float(c[0]), float(c[1]), float(np.linalg.norm(v - c, axis=1).max())))
+    return np.asarray(out, np.float64).reshape(-1, 3)
+
+
+def detour_route(a, b, discs, *, side: float = 1.0, samples: int = 2048) -> np.ndarray:
+    """``(samples, 2)`` a plan route from ``a`` to ``b`` (``(2,)``) around the discs
+    ``(Z, 3)`` ``(x, y, radius)``: the straight line with every stretch inside a disc moved
+    onto its circle, on an arc to the left of the line (``side > 0``), to the right
+    (``side < 0``) or on the side the line passes the centre (``side == 0``). Overlapping
+    discs are passed in turn (three rounds); the result is then not always outside all.
+
+    Example:
+      >>> r = detour_route((0, 0), (10, 0), np.array([[5.0, 0.0, 2.5]]), samples=11)
+      >>> r[5].round(6).tolist(), r[1].tolist()
+      ([5.0, 2.5], [1.0, 0.0])
+    """
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    discs = np.asarray(discs, np.float64).reshape(-1, 3)
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    p = a + s * (b - a)
+    along = (b - a) / max(float(np.linalg.norm(b - a)), 1e-12)
+    left = np.array([-along[1], along[0]])
+    for _ in range(3 if len(discs) > 1 else 1):
+        for cx, cy, r in discs:
+            q = p - (cx, cy)
+            inside = np.hypot(q[:, 0], q[:, 1]) < r
+            inside[0] = inside[-1] = False  # the endpoints stay
+            edges = np.flatnonzero(np.diff(inside.astype(np.int8)))
+            for i, j in zip(edges[::2] + 1, edges[1::2] + 1, strict=True):  # runs [i, j)
+                # The arc from the last point before the run to the first after it.
+                t0 = math.atan2(q[i - 1, 1], q[i - 1, 0])
+                t1 = math.atan2(q[j, 1], q[j, 0])
+                ccw = (t1 - t0) % (2 * math.pi)  # counter-clockwise sweep, [0, 2 pi)
+                if side == 0:  # the side the run passes the centre
+                    mid = q[i:j].mean(axis=0)
+                    way = 1.0 if float(mid @ left) >= 0 else -1.0
+                else:
+                    way = 1.0 if side > 0 else -1.0
+                # The sweep (counter-clockwise or clockwise) whose middle is on that side.
+                for sweep in (ccw, ccw - 2 * math.pi):
+                    tm = t0 + 0.5 * sweep
+                    if (math.cos(tm) * left[0] + math.sin(tm) * left[1]) * way >= 0:
+                        break
+                ang = t0 + sweep * (np.arange(i, j) - (i - 1)) / (j - (i - 1))
+                p[i:j] = np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)])
+    return p
+
+
+def _along(route: np.ndarray, n: int) -> np.ndarray:
+    """``(n, 2)`` points evenly spaced by arc length along the polyline ``route``."""
+    d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))])
+    t = np.linspace(0.0, d[-1], n)
+    return np.column_stack([np.interp(t, d, route[:, 0]), np.interp(t, d, route[:, 1])])
+
+
+def _floor(terrain, x: np.ndarray, y: np.ndarray, lo: float, r: int) -> np.ndarray:
+    """The lowest height at ``(x, y)`` keeping ``lo`` above the ground and ``lo`` from every
+    grid point within ``r + 1`` cells (a superset of those the clearance term's f21 sees)."""
+    h = np.asarray(terrain.heights, np.float64)
+    ny, nx = h.shape
+    (ox, oy), (dx, dy) = (np.asarray(v, np.float64) for v in (terrain.origin, terrain.spacing))
+    fx, fy = (x - ox) / dx, (y - oy) / dy
+    out = terrain.height(x, y) + lo
+    base_x, base_y = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
+    for j in range(-r, r + 2):
+        jy = np.clip(base_y + j, 0, ny - 1)
+        for i in range(-r, r + 2):
+            jx = np.clip(base_x + i, 0, nx - 1)
+            flat2 = (x - (ox + jx * dx)) ** 2 + (y - (oy + jy * dy)) ** 2
+            out = np.maximum(out, h[jy, jx] + np.sqrt(np.maximum(lo * lo - flat2, 0.0)))
+    return out
+
+
+def band_heights(terrain, xy, z_first: float, z_last: float, lo: float, hi: float, *,
+                 neighbourhood: int = 1, rounds: int | None = None) -> np.ndarray:
+    """``(n,)`` control-point heights for the plan positions ``xy`` ``(n, 2)`` (the first and
+    the last heights given) whose clamped cubic B-spline flies between ``lo`` and ``hi``
+    above the ground, and ``lo`` from the grid points within ``neighbourhood + 1`` cells.
+
+    Weighted least squares to the middle of that range on a dense curve (40 samples a
+    control point); samples outside it get 4x the weight and a target moved a quarter of
+    the range inside, for ``rounds`` (default :data:`SEED_FIT_ROUNDS`) rounds or until none
+    is outside. Where no heights fit (ground steeper than the points can follow), the last
+    fit, the least violating found, is returned.
+    """
+    xy = np.asarray(xy, np.float64)
+    n = len(xy)
+    basis = spline.basis_matrix(n, SEED_SAMPLES_PER_POINT * n)
+    c = basis @ xy
+    low = _floor(terrain, c[:, 0], c[:, 1], lo, neighbourhood)
+    high = terrain.height(c[:, 0], c[:, 1]) + hi
+    target = 0.5 * (low + high)
+    inner = basis[:, 1:-1]
+    fixed = basis[:, 0] * z_first + basis[:, -1] * z_last
+    w = np.ones(len(c))
+    best, worst = None, np.inf
+    for _ in range(SEED_FIT_ROUNDS if rounds is None else rounds):
+        sw = np.sqrt(w)
+        z_in, *_ = np.linalg.lstsq(inner * sw[:, None], (target - fixed) * sw, rcond=None)
+        z = inner @ z_in + fixed
+        out = np.maximum(low - z, 0.0) + np.maximum(z - high, 0.0)
+        # The endpoints' own neighbourhood may lie outside; only the interior counts.
+        if out.max() < worst:
+            best, worst = z_in, float(out.max())
+        if worst == 0.0:
+            break
+        quarter = 0.25 * np.maximum(high - low, 0.0)
+        bad_lo, bad_hi = z < low, z > high
+        target = np.where(bad_lo, np.maximum(target, low + quarter), target)
+        target = np.where(bad_hi, np.minimum(target, high - quarter), target)
+        w = np.where(bad_lo | bad_hi, 4.0 * w, w)
+    return np.concatenate([[z_first], best, [z_last]]), worst
 
 
 def _grid_point(terrain, ij) -> tuple[float, float]:

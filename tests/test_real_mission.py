@@ -12,8 +12,10 @@ from scipy.interpolate import BSpline, RegularGridInterpolator
 
 import jaxpath
 from jaxpath import presets, spline
+from jaxpath.certify import certify
 from jaxpath.costs.limits import Climb, TurnRadius
 from jaxpath.costs.zones import no_fly
+from jaxpath.planner import dense_check
 from jaxpath.terrain import read
 from jaxpath.zones import Cylinder
 
@@ -115,32 +117,69 @@ def test_a_utm_dem_and_the_same_dem_in_lon_lat_give_the_same_mission(tmp_path):
     np.testing.assert_allclose(ga, gb, atol=slope * cell)
 
 
-def test_terrain_following_seed_keeps_above_the_ridges_and_out_of_the_zones(jacksboro):
+def _scipy_curve(points: np.ndarray, samples: int) -> np.ndarray:
+    """``(samples, 3)`` the clamped uniform cubic B-spline of ``points`` (scipy)."""
+    n = len(points)
+    t = np.concatenate([np.zeros(4), np.arange(1, n - 3) / (n - 3), np.ones(4)])
+    return BSpline(t, points, 3)(np.linspace(0.0, 1.0, samples))
+
+
+def test_terrain_following_seed_flies_in_the_band_and_around_the_zones(jacksboro):
     terrain, georef = jacksboro
     x0, y0 = georef.from_lonlat(-84.38, 36.48)
     x1, y1 = georef.from_lonlat(-84.28, 36.56)
     src = (float(x0), float(y0), float(terrain.height(x0, y0)) + 90.0)
     dst = (float(x1), float(y1), float(terrain.height(x1, y1)) + 90.0)
     cs = presets.SAFE_COST.replace(d_min=30.0, d_max=150.0, max_points=40, margin=12.0)
-    p = presets.terrain_following(terrain, src, dst, cs)
-    assert p.shape == (30, 3)
-    np.testing.assert_allclose(p[[0, -1]], [src, dst])
-    # On the straight line, evenly spaced; each z the band's middle above the highest ground
-    # of its stretch (a NumPy check over 2001 points of the line).
     a, b = np.array(src[:2]), np.array(dst[:2])
-    s = np.linspace(0, 1, 30)
-    np.testing.assert_allclose(p[1:-1, :2], a + s[1:-1, None] * (b - a), atol=1e-6)
-    u = np.linspace(0, 1, 2001)
-    line = a + u[:, None] * (b - a)
-    g = terrain.height(line[:, 0], line[:, 1])
-    for k in range(1, 29):
-        near = np.abs(u - s[k]) <= 0.5 / 29
-        assert p[k, 2] >= g[near].max() + 90.0 - 1.0  # 9 probes a side: within 1 m
-    # With a zone on the line, both detours keep every control point out of its reach.
-    zone = Cylinder(tuple(a + 0.5 * (b - a)), 600.0)
+    h = np.asarray(terrain.heights, np.float64)
+    ny, nx = h.shape
+    ox, oy = np.asarray(terrain.origin, np.float64)
+    dx, dy = np.asarray(terrain.spacing, np.float64)
+    ground = RegularGridInterpolator((oy + dy * np.arange(ny), ox + dx * np.arange(nx)), h)
+    left = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+    zones = [Cylinder(tuple(a + f * (b - a)), 600.0) for f in (0.35, 0.65)]  # on the line
+    for zs, side in (([], 1.0), (zones, 1.0), (zones, -1.0), (zones, 0.0)):
+        p = presets.terrain_following(terrain, src, dst, cs, zones=zs, side=side)
+        assert cs.min_points <= len(p) <= cs.max_points
+        np.testing.assert_allclose(p[[0, -1]], [src, dst])
+        c = _scipy_curve(p, 20001)  # about 0.7 m apart
+        g = c[:, 2] - ground(c[:, [1, 0]])
+        # The band narrowed by the margin, on scipy's curve and bilinear ground, within 3 m
+        # (the fit's own samples are 40 a control point, about 10 m apart).
+        assert g.min() >= 42.0 - 3.0 and g.max() <= 138.0 + 3.0, (g.min(), g.max())
+        for z in zs:  # out of each zone by the buffer (the margin) and half a cell
+            gap = np.hypot(c[:, 0] - z.centre[0], c[:, 1] - z.centre[1]).min() - z.radius
+            assert gap >= 12.0 + 0.5 * dx - 1.0, gap
+        if zs and side:  # around the zones on the side asked
+            lateral = (c[:, :2] - a) @ left
+            near = np.hypot(*(c[:, :2] - np.array(zones[0].centre)).T) < 800.0
+            assert (np.sign(lateral[near]) == side).all()
+        # The seed alone is safe: certified and dense-feasible with every term.
+        seeded = cs.replace(extra_terms=(no_fly(zs, buffer=cs.margin),) if zs else ())
+        pts = np.repeat(p[-1:], cs.max_points, axis=0)[None].astype(np.float32)  # padded
+        pts[0, :len(p)] = p
+        cnt = np.array([len(p)])
+        cert = certify(terrain, pts, cnt, d_min=30.0, d_max=150.0,
+                               terms=seeded.terms())
+        assert cert.certified.all(), (cert.clearance_min, cert.clearance_max, cert.bound)
+        _, sat, _ = dense_check(terrain, pts, cnt, seeded)
+        assert sat.all()
+
+
+def test_detour_route_follows_the_circle_on_the_side_asked():
+    # A line through the centre of a radius-2 disc: the stretch inside becomes the half
+    # circle, left (y > 0) or right; off-centre, side 0 passes on the line's side.
     for side in (1.0, -1.0):
-        q = presets.terrain_following(terrain, src, dst, cs, zones=[zone], side=side)
-        d = np.hypot(q[:, 0] - zone.centre[0], q[:, 1] - zone.centre[1])
-        assert d.min() >= 600.0 + cs.margin  # moved out, with room
-        lateral = (q[:, :2] - a) @ np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
-        assert (np.sign(lateral[np.abs(lateral) > 1]) == side).all()  # to the side asked
+        r = presets.detour_route((0.0, 0.0), (10.0, 0.0), np.array([[5.0, 0.0, 2.0]]),
+                                 side=side, samples=1001)
+        d = np.hypot(r[:, 0] - 5.0, r[:, 1])
+        assert d.min() >= 2.0 - 1e-9
+        moved = np.abs(r[:, 0] - 5.0) < 2.0 - 1e-6
+        np.testing.assert_allclose(d[moved], 2.0)
+        assert (np.sign(r[moved, 1]) == side).all()
+        np.testing.assert_allclose(r[~moved & (np.abs(r[:, 0] - 5) > 2.01), 1], 0.0)
+    r = presets.detour_route((0.0, 0.0), (10.0, 0.0), np.array([[5.0, 0.5, 2.0]]), side=0.0,
+                             samples=1001)
+    assert r[:, 1].max() <= 1e-9  # below the centre only
+    np.testing.assert_allclose(r[500], [5.0, -1.5])
