@@ -190,10 +190,10 @@ def main() -> None:
                 f"{straight / 1000:.2f} km")
         if safe:
             best = min(r["dense_terms"]["length"] for r in safe)
-            line += f", best safe {best / 1000:.2f} km (+{100 * (best / straight - 1):.1f}%)"
+            line += f", best safe {best / 1000:.2f} km ({100 * (best / straight - 1):+.1f}%)"
             if args.reference:
                 ref = reference(terrain, georef, src, dst, alt, args.band)
-                line += f", reference {ref / 1000:.2f} km (best +{100 * (best / ref - 1):.1f}%)"
+                line += f", reference {ref / 1000:.2f} km (best {100 * (best / ref - 1):+.1f}%)"
         print(line, flush=True)
 
 
