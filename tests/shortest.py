@@ -12,11 +12,25 @@ Every segment is checked at :data:`CHECKS_PER_CELL` samples per grid cell, so th
 a feasible polyline (up to what the terrain does between those samples), and its length an
 upper bound on the shortest feasible length; the straight line's length is a lower bound.
 
+With ``stations`` (:class:`Stations`: antenna points and ranges) a path must also stay in
+line of sight: every point of it sees some antenna, the straight ray from the antenna to
+the point clearing the bilinear ground (touching counts) and the point within that
+antenna's range. :func:`in_sight` marches each ray at :attr:`Stations.steps_per_cell`
+points per grid cell of its run; lattice nodes must be in sight, lattice edges are checked
+at their ends and :data:`LATTICE_SIGHT_CHECKS` points per cell, and string pulling keeps
+every segment in sight at :attr:`Stations.checks_per_cell` points per cell
+(:func:`polyline_in_sight` re-checks a result as finely as asked).
+
 Example:
   >>> h = np.zeros((16, 16))
   >>> ref = shortest(h, 1.0, (0.0, 0.0), (1, 8, 15), (14, 8, 15), d_min=5, d_max=30)
   >>> round(ref.length, 3)
   13.0
+  >>> wall = np.zeros((16, 16))
+  >>> wall[:, 7] = 100.0  # behind it at x = 12, in sight from z = 150 (the ray at x = 7)
+  >>> st = Stations(antennas=[(2.0, 8.0, 50.0)])
+  >>> in_sight(wall, 1.0, (0.0, 0.0), st, [(12, 8, 5), (12, 8, 160), (4, 8, 1)]).tolist()
+  [False, True, True]
 """
 
 from __future__ import annotations
@@ -25,13 +39,50 @@ import dataclasses
 import itertools
 
 import numpy as np
+from scipy.ndimage import map_coordinates
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-__all__ = ["Reference", "bilinear", "polyline_in_band", "polyline_length", "shortest"]
+__all__ = ["Reference", "Stations", "bilinear", "in_sight", "polyline_in_band",
+           "polyline_in_sight", "polyline_length", "shortest"]
 
 CHECKS_PER_CELL = 16
 """Samples per grid cell along each checked segment."""
+SLIDE_ROUNDS, SLIDE_TRIES = 8, 6
+"""With stations, :func:`_slide`'s step halvings (from half a cell) and the candidates it
+checks per vertex and step."""
+DETOUR_PENALTY = 3.0
+"""How much dearer the edges near a lattice path are made before the next alternative."""
+LATTICE_SIGHT_CHECKS = 1
+"""Sight-checked points per grid cell inside each lattice edge (besides its ends)."""
+_MARCH_BLOCK = 1 << 21
+"""Most ray-march points evaluated at once."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Stations:
+    """Antennas a path must stay in line of sight of (any one at a time).
+
+    Attributes:
+      antennas: ``(K, 3)`` world points (the station's ground plus its mast).
+      ranges: ``(K,)`` largest 3-D antenna-to-point distance each covers (default None:
+        unlimited).
+      steps_per_cell: ray-march points per grid cell of a ray's horizontal run (default 8).
+      checks_per_cell: sight-checked points per grid cell along a segment while pulling
+        the string (default 16, as the band).
+    """
+
+    antennas: np.ndarray
+    ranges: np.ndarray | None = None
+    steps_per_cell: int = 8
+    checks_per_cell: int = 16
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.antennas, np.float64).reshape(-1, 3)
+        r = (np.full(len(a), np.inf) if self.ranges is None
+             else np.broadcast_to(np.asarray(self.ranges, np.float64), (len(a),)))
+        object.__setattr__(self, "antennas", a)
+        object.__setattr__(self, "ranges", r)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,14 +127,85 @@ def polyline_length(p: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(np.asarray(p, np.float64), axis=0), axis=1).sum())
 
 
-class _Band:
-    """Checks straight segments against the band, many at once."""
+class _Sight:
+    """Line of sight by a plain ray march, many points at once."""
 
-    def __init__(self, heights, spacing, origin, d_min, d_max, neighbourhood=None):
+    def __init__(self, heights, spacing, origin, stations: Stations):
+        self.h, self.origin, self.st = np.asarray(heights, np.float64), origin, stations
+        self.spacing = _pair(spacing)
+
+    def _ground(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear height at world ``x, y``, clamped to the grid (scipy's ``map_coordinates``,
+        order 1: the same surface as :func:`bilinear`, faster for long marches)."""
+        ny, nx = self.h.shape
+        fx = np.clip((x - self.origin[0]) / self.spacing[0], 0.0, nx - 1.0)
+        fy = np.clip((y - self.origin[1]) / self.spacing[1], 0.0, ny - 1.0)
+        return map_coordinates(self.h, [fy.ravel(), fx.ravel()], order=1,
+                               mode="nearest").reshape(fx.shape)
+
+    def _marches(self, a: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """``(M,)`` march points (``t = 0 .. 1``) of the rays from ``a`` to ``xy`` ``(M, 2+)``:
+        :attr:`Stations.steps_per_cell` per cell of the run, rounded up to a multiple of 16
+        (few distinct lengths to batch); they depend on ``x, y`` alone."""
+        run = np.hypot((xy[:, 0] - a[0]) / self.spacing[0], (xy[:, 1] - a[1]) / self.spacing[1])
+        n = np.maximum(2, np.ceil(run * self.st.steps_per_cell).astype(np.int64) + 1)
+        return 16 * np.ceil(n / 16).astype(np.int64)
+
+    def _clear(self, a: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """``(M,)`` bool: the rays from antenna ``a`` to points ``p`` ``(M, 3)`` stay on or
+        above the ground at every marched point (the antenna and the point included)."""
+        n = self._marches(a, p)
+        out = np.ones(len(p), bool)
+        for m in np.unique(n):
+            rows = np.flatnonzero(n == m)
+            t = np.linspace(0.0, 1.0, m)[None, :]
+            block = max(1, _MARCH_BLOCK // m)
+            for lo in range(0, rows.size, block):
+                d = p[rows[lo:lo + block]] - a  # (R, 3)
+                x, y, z = (a[c] + t * d[:, c, None] for c in range(3))  # (R, m) each
+                out[rows[lo:lo + block]] = (z - self._ground(x, y) >= -1e-9).all(axis=1)
+        return out
+
+    def floor(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The lowest ``z`` in sight above each world ``(x, y)``, the least over the
+        antennas (ranges aside): on the march of :meth:`_clear`, ``(x, y, z)`` is clear of
+        antenna ``a`` exactly when ``z >= a_z + max_t (h(t) - a_z) / t`` over the marched
+        ``t > 0`` (the ray at ``t`` rises with ``z``)."""
+        x, y = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64))
+        flat = np.stack([x.ravel(), y.ravel()], axis=1)
+        out = np.full(len(flat), np.inf)
+        for a in self.st.antennas:
+            n = self._marches(a, flat)
+            for m in np.unique(n):
+                rows = np.flatnonzero(n == m)
+                t = np.linspace(0.0, 1.0, m)[None, 1:]
+                d = flat[rows] - a[:2]
+                h = self._ground(a[0] + t * d[:, :1], a[1] + t * d[:, 1:])
+                out[rows] = np.minimum(out[rows], a[2] + ((h - a[2]) / t).max(axis=1))
+        return out.reshape(x.shape)
+
+    def points_ok(self, p: np.ndarray) -> np.ndarray:
+        """``p`` ``(..., 3)`` in sight of some antenna (and in its range)."""
+        flat = np.asarray(p, np.float64).reshape(-1, 3)
+        ok = np.zeros(len(flat), bool)
+        for a, reach in zip(self.st.antennas, self.st.ranges, strict=True):
+            todo = np.flatnonzero(~ok & (np.linalg.norm(flat - a, axis=1) <= reach))
+            if todo.size:
+                ok[todo] = self._clear(a, flat[todo])
+        return ok.reshape(np.shape(p)[:-1])
+
+
+class _Band:
+    """Checks straight segments against the band (and the sight, when given), many at
+    once."""
+
+    def __init__(self, heights, spacing, origin, d_min, d_max, neighbourhood=None,
+                 stations: Stations | None = None):
         self.h, self.origin = np.asarray(heights, np.float64), origin
         self.spacing = _pair(spacing)
         self.sx, self.sy = self.spacing
         self.d_min, self.d_max, self.r = d_min, d_max, neighbourhood
+        self.sight = None if stations is None else _Sight(heights, spacing, origin, stations)
 
     def near(self, p: np.ndarray) -> np.ndarray:
         """Distance from points ``p`` ``(..., 3)`` to the nearest grid point ``(x, y, H)``
@@ -107,36 +229,59 @@ class _Band:
         ok = (g >= self.d_min) & (g <= self.d_max)
         return ok if self.r is None else ok & (self.near(p) >= self.d_min)
 
-    def segments_ok(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """``(E,)`` bool: segment ``a[e] -> b[e]`` (``(E, 3)`` each) stays in the band."""
-        a, b = np.atleast_2d(a), np.atleast_2d(b)
+    @staticmethod
+    def _along(a, b, per_cell: float, cell: float, test) -> np.ndarray:
+        """``(E,)`` bool: ``test`` holds at ``per_cell`` points per grid cell of each
+        segment's horizontal run (its ends included)."""
         out = np.ones(len(a), bool)
-        run = np.linalg.norm(b[:, :2] - a[:, :2], axis=1) / min(self.sx, self.sy)
-        k = np.maximum(2, np.ceil(run * CHECKS_PER_CELL).astype(np.int64) + 1)
+        run = np.linalg.norm(b[:, :2] - a[:, :2], axis=1) / cell
+        k = np.maximum(2, np.ceil(run * per_cell).astype(np.int64) + 1)
         for m in np.unique(k):  # one batch per sample count
             rows = np.flatnonzero(k == m)
             t = np.linspace(0.0, 1.0, m)[None, :, None]
             p = a[rows, None] + t * (b[rows, None] - a[rows, None])
-            out[rows] = self.points_ok(p).all(axis=1)
+            out[rows] = test(p).all(axis=1)
+        return out
+
+    def segments_ok(self, a: np.ndarray, b: np.ndarray,
+                    sight_per_cell: float | None = None) -> np.ndarray:
+        """``(E,)`` bool: segment ``a[e] -> b[e]`` (``(E, 3)`` each) stays in the band, and
+        in sight at ``sight_per_cell`` points per cell (default the stations'
+        ``checks_per_cell``; 0: the band alone) where there are stations."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        cell = min(self.sx, self.sy)
+        out = self._along(a, b, CHECKS_PER_CELL, cell, self.points_ok)
+        if self.sight is not None and sight_per_cell != 0 and out.any():
+            per = self.sight.st.checks_per_cell if sight_per_cell is None else sight_per_cell
+            for each in sorted({min(per, 1), per}):  # a coarse pass rejects most failures
+                rows = np.flatnonzero(out)
+                out[rows] = self._along(a[rows], b[rows], each, cell, self.sight.points_ok)
         return out
 
 
 def _lattice(band: _Band, stride: int, levels: int, inset: float):
     """Nodes ``(V, 3)`` at every ``stride``-th grid point and ``levels`` heights between
-    ``ground + d_min + inset`` and ``ground + d_max - inset``, with their index grid."""
+    ``floor + inset`` and ``ground + d_max - inset``, with their index grid. The floor is
+    ``ground + d_min``, raised with stations to the lowest point in sight
+    (:meth:`_Sight.floor`), so that the lowest level follows the shadows' edge, where a
+    shortest path hugs them; a column whose floor lies above its top keeps its nodes there
+    (out of sight; :func:`_edges` drops them)."""
     ny, nx = band.h.shape
     ix, iy = np.arange(0, nx, stride), np.arange(0, ny, stride)
     gx, gy = np.meshgrid(band.origin[0] + ix * band.sx, band.origin[1] + iy * band.sy)
     ground = bilinear(band.h, band.spacing, band.origin, gx, gy)
+    lo, hi = ground + band.d_min + inset, ground + band.d_max - inset
+    if band.sight is not None:
+        lo = np.maximum(lo, band.sight.floor(gx, gy) + inset)
     frac = np.linspace(0.0, 1.0, levels)
-    lo, hi = band.d_min + inset, band.d_max - inset
-    z = ground[..., None] + lo + (hi - lo) * frac  # (Y, X, L)
+    z = lo[..., None] + np.maximum(hi - lo, 0.0)[..., None] * frac  # (Y, X, L)
     xyz = np.stack(np.broadcast_arrays(gx[..., None], gy[..., None], z), axis=-1)
     return xyz.reshape(-1, 3), (len(iy), len(ix), levels)
 
 
 def _edges(nodes: np.ndarray, shape: tuple[int, int, int], band: _Band):
-    """26-neighbour edges whose segments stay in the band: ``(i, j, length)`` arrays."""
+    """26-neighbour edges whose segments stay in the band (between nodes in sight, in sight
+    at :data:`LATTICE_SIGHT_CHECKS` points per cell): ``(i, j, length)`` arrays."""
     idx = np.arange(nodes.shape[0]).reshape(shape)
     src, dst = [], []
     for dy, dx, dl in itertools.product((-1, 0, 1), repeat=3):
@@ -148,7 +293,10 @@ def _edges(nodes: np.ndarray, shape: tuple[int, int, int], band: _Band):
         src.append(a.ravel())
         dst.append(b.ravel())
     i, j = np.concatenate(src), np.concatenate(dst)
-    ok = band.segments_ok(nodes[i], nodes[j])
+    if band.sight is not None:  # each node's sight once
+        seen = band.sight.points_ok(nodes)
+        i, j = i[seen[i] & seen[j]], j[seen[i] & seen[j]]
+    ok = band.segments_ok(nodes[i], nodes[j], sight_per_cell=LATTICE_SIGHT_CHECKS)
     i, j = i[ok], j[ok]
     return i, j, np.linalg.norm(nodes[j] - nodes[i], axis=1)
 
@@ -167,10 +315,21 @@ def _pull(path: np.ndarray, band: _Band) -> np.ndarray:
     out, i = [path[0]], 0
     while i < len(path) - 1:
         later = np.arange(i + 1, len(path))
-        ok = band.segments_ok(np.repeat(path[i][None], later.size, 0), path[later])
+        ok = band.segments_ok(np.repeat(path[i][None], later.size, 0), path[later],
+                              sight_per_cell=0)
+        later = later[ok]
+        if band.sight is not None:  # the farthest in sight too, in blocks from the far end
+            found = np.zeros(0, np.int64)
+            for lo in range(0, later.size, 8):
+                block = later[::-1][lo:lo + 8]
+                found = block[band.segments_ok(np.repeat(path[i][None], block.size, 0),
+                                               path[block])]
+                if found.size:
+                    break
+            later = found
         # i + 1 is reachable (the segment is the path's own), unless a grazing segment's
         # pieces are sampled at points the whole's samples missed: keep it then.
-        j = int(later[ok].max()) if ok.any() else i + 1
+        j = int(later.max()) if later.size else i + 1
         out.append(path[j])
         i = j
     return np.asarray(out)
@@ -202,6 +361,42 @@ def _relax(path: np.ndarray, band: _Band, sweeps: int) -> np.ndarray:
     return p
 
 
+_DIRECTIONS = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)],
+                       np.float64)
+_DIRECTIONS /= np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)
+
+
+def _slide(path: np.ndarray, band: _Band, step: float, rounds: int) -> np.ndarray:
+    """Pattern search: move each interior vertex ``step`` along whichever of the 26 lattice
+    directions shortens its two segments most and keeps them feasible (the
+    :data:`SLIDE_TRIES` most shortening checked), the step halving ``rounds`` times, odd
+    and even vertices in turn. Where :func:`_relax` stops on a curved boundary (a range's
+    sphere: the midpoint lies outside), this slides along it. The length never grows."""
+    p = path.copy()
+    inner = np.arange(1, len(p) - 1)
+    for s in step * 0.5 ** np.arange(rounds):
+        for parity in (0, 1, 0, 1):
+            idx = inner[inner % 2 == parity]
+            if idx.size == 0:
+                continue
+            a, b, v = p[idx - 1], p[idx + 1], p[idx]
+            cand = v[:, None] + s * _DIRECTIONS  # (I, 26, 3)
+            gain = (np.linalg.norm(v - a, axis=1) + np.linalg.norm(b - v, axis=1))[:, None] - (
+                np.linalg.norm(cand - a[:, None], axis=2)
+                + np.linalg.norm(b[:, None] - cand, axis=2))
+            order = np.argsort(-gain, axis=1)
+            moved = np.zeros(idx.size, bool)
+            for r in range(SLIDE_TRIES):  # the most shortening first, until one is feasible
+                rows = np.flatnonzero(~moved & (gain[np.arange(idx.size), order[:, r]] > 1e-12))
+                if rows.size == 0:
+                    break
+                c = cand[rows, order[rows, r]]
+                ok = band.segments_ok(a[rows], c) & band.segments_ok(c, b[rows])
+                p[idx[rows[ok]]] = c[ok]
+                moved[rows[ok]] = True
+    return p
+
+
 def _subdivide(path: np.ndarray, parts: int) -> np.ndarray:
     """Each segment split into ``parts`` equal pieces (same polyline, more vertices)."""
     t = np.arange(parts)[None, :, None] / parts
@@ -219,9 +414,27 @@ def polyline_in_band(heights, spacing, origin, polyline, *, d_min: float,
     return bool(band.segments_ok(p[:-1], p[1:]).all())
 
 
+def polyline_in_sight(heights, spacing, origin, polyline, stations: Stations, *,
+                      checks_per_cell: float = CHECKS_PER_CELL) -> bool:
+    """Whether every segment of ``polyline`` ``(K, 3)`` stays in sight of ``stations``
+    (checked at ``checks_per_cell`` points per cell, each ray marched at the stations'
+    ``steps_per_cell``)."""
+    sight = _Sight(heights, spacing, tuple(float(v) for v in origin), stations)
+    p = np.asarray(polyline, np.float64)
+    cell = min(_pair(spacing))
+    return bool(_Band._along(p[:-1], p[1:], checks_per_cell, cell, sight.points_ok).all())
+
+
+def in_sight(heights, spacing, origin, stations: Stations, points) -> np.ndarray:
+    """``(M,)`` bool: each point ``(M, 3)`` is in sight of some antenna of ``stations``."""
+    sight = _Sight(heights, spacing, tuple(float(v) for v in origin), stations)
+    return sight.points_ok(np.atleast_2d(np.asarray(points, np.float64)))
+
+
 def shortest(heights, spacing, origin, source, destination, *, d_min: float,
              d_max: float, neighbourhood: int | None = None, stride: int = 2, levels: int = 6,
-             passes: int = 4, sweeps: int = 12) -> Reference:
+             passes: int = 4, sweeps: int = 12, stations: Stations | None = None,
+             alternatives: int = 1) -> Reference:
     """A near-shortest polyline from ``source`` to ``destination`` inside the band.
 
     Args:
@@ -237,13 +450,21 @@ def shortest(heights, spacing, origin, source, destination, *, d_min: float,
       stride: lattice columns every ``stride`` grid points (default 2).
       levels: altitude levels per column (default 6), inset a hundredth of the band.
       passes: string-pulling passes (default 4): split every segment in four, relax the
-        vertices (``sweeps`` times, default 12), pull the string.
+        vertices (``sweeps`` times, default 12), with stations slide them (:func:`_slide`),
+        pull the string.
+      stations: also stay in line of sight of these (default None: no sight).
+      alternatives: lattice paths to pull (default 1), the shortest result kept: after each,
+        the edges within ``2 stride`` cells (in plan) of it cost :data:`DETOUR_PENALTY`
+        times more, so that the next one may take another way (over a hill or around
+        it; a shadow's either side), which a coarse lattice can rank wrongly.
 
     Raises ``ValueError`` when the lattice joins no path between the endpoints.
     """
     band = _Band(heights, spacing, tuple(float(v) for v in origin), d_min, d_max,
-                 neighbourhood)
+                 neighbourhood, stations)
     src, dst = np.asarray(source, np.float64), np.asarray(destination, np.float64)
+    if band.sight is not None and not band.sight.points_ok(np.stack([src, dst])).all():
+        raise ValueError("an endpoint is out of the stations' sight")
     straight = float(np.linalg.norm(dst - src))
     if band.segments_ok(src, dst)[0]:  # the lower bound is reachable
         line = np.stack([src, dst])
@@ -257,17 +478,42 @@ def shortest(heights, spacing, origin, source, destination, *, d_min: float,
     rows = np.concatenate([i, np.full(si.size, v), np.full(di.size, v + 1)])
     cols = np.concatenate([j, si, di])
     graph = coo_matrix((np.concatenate([w, sw, dw]), (rows, cols)), shape=(v + 2, v + 2))
-    dist, pred = dijkstra(graph.tocsr(), directed=False, indices=v, return_predecessors=True)
-    if not np.isfinite(dist[v + 1]):
-        raise ValueError("the lattice joins no path inside the band between the endpoints")
-    order, k = [], v + 1
-    while k >= 0:
-        order.append(k)
-        k = pred[k]
-    points = np.concatenate([nodes, src[None], dst[None]])[order[::-1]]
-    lattice_length = polyline_length(points)
-    path = _pull(points, band)
-    for _ in range(passes):
-        path = _pull(_relax(_subdivide(path, 4), band, sweeps), band)
-    return Reference(polyline=path, length=polyline_length(path), lattice_length=lattice_length,
-                     straight=straight)
+    everything = np.concatenate([nodes, src[None], dst[None]])
+    best, lattice_length = None, np.inf
+    weights = graph.tocsr()
+    for attempt in range(alternatives):
+        dist, pred = dijkstra(weights, directed=False, indices=v, return_predecessors=True)
+        if not np.isfinite(dist[v + 1]):
+            if attempt == 0:
+                raise ValueError("the lattice joins no path inside the band (and in sight) "
+                                 "between the endpoints")
+            break
+        order, k = [], v + 1
+        while k >= 0:
+            order.append(k)
+            k = pred[k]
+        points = everything[order[::-1]]
+        path = _pull(points, band)
+        for _ in range(passes):
+            path = _relax(_subdivide(path, 4), band, sweeps)
+            if band.sight is not None:  # (the band alone keeps its former references)
+                path = _slide(path, band, 0.5 * min(band.sx, band.sy), SLIDE_ROUNDS)
+            path = _pull(path, band)
+        if best is None or polyline_length(path) < polyline_length(best):
+            best, lattice_length = path, polyline_length(points)
+        if attempt + 1 < alternatives:  # make the way just taken dear
+            near = _near_plan(everything, points, 2.0 * stride * max(band.sx, band.sy))
+            coo = weights.tocoo()
+            dear = near[coo.row] | near[coo.col]
+            weights = coo_matrix((np.where(dear, DETOUR_PENALTY, 1.0) * coo.data,
+                                  (coo.row, coo.col)), shape=coo.shape).tocsr()
+    return Reference(polyline=best, length=polyline_length(best),
+                     lattice_length=lattice_length, straight=straight)
+
+
+def _near_plan(nodes: np.ndarray, path: np.ndarray, radius: float) -> np.ndarray:
+    """``(V,)`` bool: node within ``radius`` (horizontally) of a vertex of ``path``."""
+    near = np.zeros(len(nodes), bool)
+    for p in path:
+        near |= np.linalg.norm(nodes[:, :2] - p[:2], axis=1) <= radius
+    return near

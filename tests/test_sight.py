@@ -13,8 +13,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import sight_reference
 from compiles import count_compiles
 from scipy.interpolate import RegularGridInterpolator
+from shortest import Stations, in_sight, polyline_in_band, shortest
 from utm import UTM
 
 import jaxpath
@@ -47,10 +49,9 @@ def _wall() -> jaxpath.Terrain:
     return _terrain(h)
 
 
-def _hill(height: float = 15.0, centre=(24.0, 16.0), sigma: float = 4.0) -> jaxpath.Terrain:
-    yy, xx = np.mgrid[0:N, 0:N].astype(np.float64)
-    return _terrain(height * np.exp(-((xx - centre[0]) ** 2 + (yy - centre[1]) ** 2)
-                                    / (2 * sigma**2)))
+def _hill(**kw) -> jaxpath.Terrain:
+    """The mission's Gaussian hill (tests/sight_reference.py), 15 m high at (24, 16)."""
+    return _terrain(sight_reference.gaussian_hill(n=N, **kw))
 
 
 # ------------------------------------------------------------------------------ references
@@ -95,22 +96,26 @@ def _ref_penalty(terrain, stations, points, steps: int, buffer: float = 0.0) -> 
     return out
 
 
-def _ref_visible(terrain, stations, points, n: int = 4000) -> np.ndarray:
-    """``(M,)`` bool: some station's ray, marched at ``n`` points, stays above the ground
-    (to 1e-9 m) and the point is in its range."""
+def _ref_clearance(terrain, stations, points, n: int = 4000) -> np.ndarray:
+    """``(M,)``: per point, the largest over the stations in range of the lowest height of
+    the ray above the ground, marched at ``n`` points (-inf: no station in range)."""
     ground = _ground(terrain)
     t = np.linspace(0.0, 1.0, n)[:, None]
-    out = np.zeros(len(points), bool)
+    out = np.full(len(points), -np.inf)
     for m, p in enumerate(np.asarray(points, np.float64)):
         for st in stations:
             a = _antenna(terrain, st)
             reach = math.inf if st.max_range is None else st.max_range
             ray = a + t * (p - a)
-            if (np.linalg.norm(p - a) <= reach
-                    and (ray[:, 2] - ground(ray[:, 0], ray[:, 1])).min() >= -1e-9):
-                out[m] = True
-                break
+            if np.linalg.norm(p - a) <= reach:
+                out[m] = max(out[m], float((ray[:, 2] - ground(ray[:, 0], ray[:, 1])).min()))
     return out
+
+
+def _ref_visible(terrain, stations, points, n: int = 4000) -> np.ndarray:
+    """``(M,)`` bool: some station's ray, marched at ``n`` points, stays above the ground
+    (to 1e-9 m) and the point is in its range."""
+    return _ref_clearance(terrain, stations, points, n) >= -1e-9
 
 
 def _population(rng, n: int = 6):
@@ -475,6 +480,96 @@ def test_bad_geojson_names_the_file_feature_and_problem(tmp_path, doc, match):
     assert str(e.value).startswith(str(path))
 
 
+# ------------------------------------------------------------------------------ the reference
+# tests/shortest.py with stations: the shortest path in the band and in sight, NumPy and
+# scipy only, checked here on cases worked by hand.
+
+
+def _grid_reference(terrain, src, dst, d_min, d_max, stations, **kw):
+    """:func:`shortest.shortest` on ``terrain`` with ``stations`` (Station list; antennas by
+    this file's scipy ground), stride 1, 3 levels."""
+    antennas = [_antenna(terrain, st) for st in stations]
+    ranges = [math.inf if st.max_range is None else st.max_range for st in stations]
+    kw = {"stride": 1, "levels": 3, **kw}
+    return shortest(np.asarray(terrain.heights, np.float64), 1.0, (0.0, 0.0), src, dst,
+                    d_min=d_min, d_max=d_max, stations=Stations(antennas, ranges), **kw)
+
+
+def test_the_reference_march_agrees_with_the_dense_march():
+    wall = _wall()
+    st = Stations([_antenna(wall, Station((5.0, 24.0), height=2.0))])
+    # Behind the wall at x = 30 the shadow's edge is z = 32 (worked out above); at z = 31
+    # the ray lies below the wall's top over x in (19.97, 20.52), more than its march step.
+    got = in_sight(np.asarray(wall.heights), 1.0, (0.0, 0.0), st,
+                   [(30, 24, 31.0), (30, 24, 32.1), (15, 24, 3)])
+    assert got.tolist() == [False, True, True]
+    hill = _hill()
+    sts = [Station((24.0, 2.0), height=2.0), Station((2.0, 44.0), height=1.0, max_range=30.0)]
+    pts = np.random.default_rng(5).uniform([10, 16, 0], [38, 47, 15], (300, 3))  # shadowed
+    fine = _ref_clearance(hill, sts, pts)
+    clear = np.abs(fine) > 0.05  # away from a shadow's edge, within the coarser march's reach
+    assert clear.mean() > 0.8 and 0.2 < (fine > 0).mean() < 0.8
+    seen = in_sight(np.asarray(hill.heights), 1.0, (0.0, 0.0),
+                    Stations([_antenna(hill, st) for st in sts], [math.inf, 30.0]), pts)
+    np.testing.assert_array_equal(seen[clear], fine[clear] > 0)
+
+
+def test_the_reference_is_the_straight_line_on_flat_ground():
+    src, dst = (3.0, 5.0, 4.0), (44.0, 40.0, 9.0)
+    ref = _grid_reference(FLAT, src, dst, 1.0, 20.0,
+                          [Station((30.0, 3.0), height=1.0), Station((5.0, 45.0))])
+    assert ref.polyline.tolist() == [list(src), list(dst)]
+    assert ref.length == pytest.approx(math.dist(src, dst))
+    with pytest.raises(ValueError, match="endpoint is out of the stations' sight"):
+        _grid_reference(FLAT, src, dst, 1.0, 20.0, [Station((3.0, 5.0), max_range=30.0)])
+
+
+def test_the_reference_goes_round_a_shadow_as_worked_by_hand():
+    # A 1e5 m fin over x in (19, 21), y in (19, 29) (grid column 20, rows 20..28) and a
+    # station at (5, 24), antenna z = 2. Flying 1..3 m above flat ground, the ray clears
+    # the fin only outside the wedge of the rays through its front corners (19, 19) and
+    # (19, 29): behind it, from (30, 14) to (30, 34), the way round the shadow runs
+    # through both corners, along the front face x = 19: 2 sqrt(11^2 + 5^2) + 10.
+    h = np.zeros((N, N))
+    h[20:29, 20] = 1e5
+    fin, st = _terrain(h), [Station((5.0, 24.0), height=2.0)]
+    src, dst = (30.0, 14.0, 2.0), (30.0, 34.0, 2.0)
+    assert _ref_visible(fin, st, [src, dst]).all()
+    assert not _ref_visible(fin, st, [(30.0, 24.0, 3.0)])[0]
+    ref = _grid_reference(fin, src, dst, 1.0, 3.0, st)
+    want = 2 * math.hypot(11.0, 5.0) + 10.0
+    assert ref.length == pytest.approx(want, rel=1e-4)
+    corners = [np.linalg.norm(ref.polyline[:, :2] - c, axis=1).min() for c in ((19, 19),
+                                                                              (19, 29))]
+    assert max(corners) < 0.05
+    assert polyline_in_band(h, 1.0, (0.0, 0.0), ref.polyline, d_min=1.0, d_max=3.0)
+    # In sight on the dense march, vertices and 40 points a cell between them.
+    dense = np.concatenate([np.linspace(p, q, 400) for p, q in
+                            zip(ref.polyline[:-1], ref.polyline[1:], strict=True)])
+    assert _ref_clearance(fin, st, dense[::3]).min() > -1e-3
+    # Without the station the straight line is the way.
+    assert shortest(h, 1.0, (0.0, 0.0), src, dst, d_min=1.0, d_max=3.0).length == 20.0
+
+
+def test_the_reference_passes_between_two_ranges_as_worked_by_hand():
+    # Two stations on flat ground, antennas at (10, 24, 2) and (38, 24, 2), each covering
+    # 15 m. From (10, 38, 2) to (38, 38, 2), 14 m from each, the straight line leaves both
+    # spheres; the way passes the circle where they meet, x = 24, (y - 24)^2 + (z - 2)^2 =
+    # 29, at its point nearest the line, (24, 24 + sqrt 29, 2): 2 sqrt(14^2 + (14 - sqrt
+    # 29)^2).
+    sts = [Station((10.0, 24.0), height=2.0, max_range=15.0),
+           Station((38.0, 24.0), height=2.0, max_range=15.0)]
+    src, dst = (10.0, 38.0, 2.0), (38.0, 38.0, 2.0)
+    ref = _grid_reference(FLAT, src, dst, 1.0, 10.0, sts)
+    want = 2 * math.hypot(14.0, 14.0 - math.sqrt(29.0))
+    assert want * (1 - 1e-3) <= ref.length <= want * 1.005
+    a = np.array([_antenna(FLAT, st) for st in sts])
+    dense = np.concatenate([np.linspace(p, q, 200) for p, q in
+                            zip(ref.polyline[:-1], ref.polyline[1:], strict=True)])
+    reach = np.linalg.norm(dense[:, None] - a, axis=2).min(axis=1)
+    assert reach.max() <= 15.0 + 1e-3
+
+
 # ------------------------------------------------------------------------------ planning
 
 
@@ -482,32 +577,71 @@ def _length(c: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum())
 
 
-def test_a_plan_leaves_the_hills_shadow():
+SOURCE, DESTINATION = sight_reference.SOURCE, sight_reference.DESTINATION
+GS = presets.SAFE_GA.replace(population=64, generations=150, offspring_pairs=8)
+
+
+@pytest.fixture(scope="module")
+def hill_plan():
+    """The hill mission (tests/sight_reference.py) planned in the station's sight, 2 seeds
+    of 150 generations: ``(hill, term, cost settings, result)``."""
     hill = _hill()  # 15 m high at (24, 16), between the station and the straight line
-    st = [Station((24.0, 2.0), height=2.0)]
-    src, dst = (4.0, 30.0, 3.0), (44.0, 30.0, 3.0)
-    line = np.linspace(src, dst, 400)
-    seen = _ref_visible(hill, st, line)
-    assert seen[[0, -1]].all() and seen.mean() < 0.3  # both ends in sight, most of it not
-    gs = presets.SAFE_GA.replace(population=64, generations=150, offspring_pairs=8)
-    plain = jaxpath.run(hill, src, dst, CS, gs, range(2))
-    dense = np.asarray(jaxpath.sample_curve(plain.best_points, plain.best_counts,
-                                            CS.replace(samples=plain.dense_samples)))
-    for c in dense:
-        assert not _ref_visible(hill, st, c[::20]).all()
+    st = [Station(sight_reference.STATION, height=sight_reference.MAST)]
     term = sight(st, hill, buffer=1.0, capacity=1)
     cs = CS.replace(extra_terms=(term,))
-    r = jaxpath.run(hill, src, dst, cs, gs, range(2))
+    return hill, term, cs, jaxpath.run(hill, SOURCE, DESTINATION, cs, GS, range(2))
+
+
+def _dense(r, cs) -> np.ndarray:
+    return np.asarray(jaxpath.sample_curve(r.best_points, r.best_counts,
+                                           cs.replace(samples=r.dense_samples)), np.float64)
+
+
+def test_a_plan_leaves_the_hills_shadow(hill_plan):
+    hill, term, cs, r = hill_plan
+    st = [Station(sight_reference.STATION, height=sight_reference.MAST)]
+    line = np.linspace(SOURCE, DESTINATION, 400)
+    seen = _ref_visible(hill, st, line)
+    assert seen[[0, -1]].all() and seen.mean() < 0.3  # both ends in sight, most of it not
+    plain = _dense(jaxpath.run(hill, SOURCE, DESTINATION, CS, GS, range(2)), CS)
+    for c in plain:
+        assert not _ref_visible(hill, st, c[::20]).all()
     k = r.constraint_names.index("sight")
     assert r.best_satisfied[:, k].all() and r.dense_satisfied[:, k].all() and r.safe.all()
     assert term.certify(r.best_points, r.best_counts).all() and r.certificate.checks.all()
-    dense = np.asarray(jaxpath.sample_curve(r.best_points, r.best_counts,
-                                            cs.replace(samples=r.dense_samples)), np.float64)
-    straight = math.dist(src, dst)
-    for c in dense:  # every dense sample in sight (the NumPy march)
+    straight = math.dist(SOURCE, DESTINATION)
+    for c in _dense(r, cs):  # every dense sample in sight (the NumPy march)
         assert _ref_visible(hill, st, c[::4], n=2000).all()
         detour = _length(c) / straight
         print(f"sight detour: {_length(c):.1f} m against {straight:.1f} m straight "
               f"(x{detour:.2f}), highest {c[:, 2].max():.1f} m, nearest the station at "
               f"y = {c[:, 1].min():.1f} m")
         assert 1.05 < detour < 2.5
+
+
+def test_planned_paths_are_no_shorter_than_the_shortest_path_in_sight(hill_plan):
+    """The plans against the independent reference. The issue's figure (the planner's
+    answer within 5% of it) needs more generations and seeds than a test affords:
+    scripts/sight_reference.py measures it."""
+    hill, term, cs, r = hill_plan
+    st = [Station(sight_reference.STATION, height=sight_reference.MAST)]
+    ref = sight_reference.reference()
+    h = np.asarray(hill.heights, np.float64)
+    # The reference: in the band; in sight on this file's march, up to the few centimetres
+    # it cuts into the shadow's edge between its own checks (which only make it shorter);
+    # and the sight is what makes it long: in the band alone the straight line is the way.
+    assert polyline_in_band(h, 1.0, (0.0, 0.0), ref.polyline, d_min=CS.d_min, d_max=CS.d_max)
+    dense = np.concatenate([np.linspace(p, q, 200) for p, q in
+                            zip(ref.polyline[:-1], ref.polyline[1:], strict=True)])
+    assert _ref_clearance(hill, st, dense[::2]).min() > -0.05
+    assert shortest(h, 1.0, (0.0, 0.0), SOURCE, DESTINATION, d_min=CS.d_min,
+                    d_max=CS.d_max).length == pytest.approx(ref.straight)
+    assert ref.length > 1.3 * ref.straight
+    # Measured (jaxlib 0.10, CPU): reference 55.02 m (x1.376 the straight line, over the
+    # hill's shoulder); both runs round the hill's station side, 60.1 and 62.1 m (x1.09,
+    # x1.13 the reference), a longer way the GA does not leave in 150 generations.
+    assert r.safe.all() and term.certify(r.best_points, r.best_counts).all()
+    ratio = np.array([_length(c) for c in _dense(r, cs)]) / ref.length
+    print(f"\nreference {ref.length:.2f} m (straight {ref.straight:.2f} m); planned / "
+          f"reference {np.round(ratio, 3)}")
+    assert (ratio > 1 - 1e-3).all() and (ratio < 1.2).all()
