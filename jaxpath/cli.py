@@ -618,9 +618,29 @@ def _read_zones(plan: dict[str, Any], setup, source, destination) -> list[Any]:
     d = point_distances([source, destination], zones)  # (2, Z)
     for row, name in zip(d, ("source", "destination"), strict=True):
         if (row <= 0).any():
-            z = zones[int(np.argmax(row <= 0))]
-            raise CLIError(f"the {name} lies inside the no-fly zone {z.name or z!r}")
+            i = int(np.argmax(row <= 0))
+            raise CLIError(f"the {name} lies inside no-fly zone {i + 1} of {plan['zones']}: "
+                           f"{_zone_text(zones[i], setup.georef)}")
     return zones
+
+
+def _zone_text(zone, georef) -> str:
+    """A zone as a user reads it: its name, shape and place (lat/lon where georeferenced)."""
+    def at(x: float, y: float) -> str:
+        if georef is None:
+            return f"({x:g}, {y:g})"
+        lon, lat = (float(v) for v in georef.to_lonlat(x, y))
+        return f"lat {lat:.6f}, lon {lon:.6f}"
+
+    unit = " m" if georef is not None else ""
+    if hasattr(zone, "radius"):
+        shape = f"a cylinder of radius {zone.radius:g}{unit} centred at {at(*zone.centre)}"
+    else:
+        shape = f"a prism of {len(zone.vertices)} vertices, the first at {at(*zone.vertices[0])}"
+    heights = "".join(f", {k} {v:g}{unit}" for k, v in (("floor", zone.floor),
+                                                         ("ceiling", zone.ceiling))
+                      if v is not None)
+    return (f"'{zone.name}', " if zone.name else "") + shape + heights
 
 
 def _read_stations(plan: dict[str, Any], setup, terrain) -> list[Any]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 
 import numpy as np
 import pytest
@@ -172,7 +173,11 @@ def test_latitude_out_of_range_and_endpoint_in_a_zone(mission, tmp_path, capsys)
     lon, lat = _lonlat(ce + 10.0, cn)
     assert cli.main(["plan", "--terrain", str(mission["dem"]), "--from", str(lat), str(lon),
                      "--zones", str(mission["zones"]), "--out", str(tmp_path / "b")]) == 2
-    assert "the source lies inside the no-fly zone 'tower'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert re.search(r"the source lies inside no-fly zone \d+ of \S+zones\S*: 'tower', a "
+                     r"cylinder of radius [\d.]+ m centred at lat ", err), err
+    tower_lon, tower_lat = _lonlat(ce, cn)  # named where the user finds it: lat/lon
+    assert f"lat {tower_lat:.6f}, lon {tower_lon:.6f}" in err, err
 
 
 def test_a_station_keeps_the_plan_in_sight(tmp_path):
