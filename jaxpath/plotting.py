@@ -54,6 +54,9 @@ PATH_SAMPLES = 400
 _PATH_COLOURS = ("#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#17becf", "#e377c2", "#8c564b")
 _SOURCE_STYLE = dict(marker="^", color="#2ca02c", markeredgecolor="k", markersize=9, ls="none")
 _DEST_STYLE = dict(marker="*", color="#ffd700", markeredgecolor="k", markersize=13, ls="none")
+_STATION_STYLE = dict(marker="^", markersize=9, markerfacecolor="#1f1fbf",
+                      markeredgecolor="white", ls="none")
+_MAST_COLOUR = "0.1"  # dark: the 3-D surface's low ground is blue
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -226,6 +229,7 @@ def plot_path_3d(
     band: tuple[float, float] | None = None,
     units: str = "",
     crop: bool = False,
+    stations: Sequence = (),
 ) -> Figure:
     """Shaded terrain surface with one or more paths in 3-D (paper figs. 9-10).
 
@@ -246,6 +250,9 @@ def plot_path_3d(
       units: the length unit for the axis labels (e.g. ``"m"``; default none).
       crop: show only the terrain around the paths (their bounding box grown by a fifth of
         its size, at least 4 cells), so that a short mission on a large DEM is readable.
+      stations: ground stations (:mod:`jaxpath.stations`): each drawn as its mast (gid
+        ``"station mast"``), from the ground to the antenna, topped by the plan view's
+        marker (gid ``"station"``) and its name, if any.
 
     Returns:
       The Figure.
@@ -266,8 +273,14 @@ def plot_path_3d(
         ax.computed_zorder = False
 
     gx, gy, h = _grid(terrain)
+    masts = np.zeros((len(stations), 4))  # x, y, ground, antenna
+    if len(stations):
+        masts[:, :2] = [st.position for st in stations]
+        masts[:, 2] = np.asarray(terrain.height(masts[:, 0], masts[:, 1]), np.float64)
+        masts[:, 3] = masts[:, 2] + [st.height for st in stations]
     if crop and paths:
-        gx, gy, h = _crop(gx, gy, h, np.concatenate([_dense_curve(p) for p in paths]))
+        gx, gy, h = _crop(gx, gy, h, np.concatenate([_dense_curve(p)[:, :2] for p in paths]
+                                                    + [masts[:, :2]]))
     step = max(1, math.ceil(max(h.shape) / MAX_SURFACE_SIDE))
     iy = np.unique(np.r_[np.arange(0, h.shape[0], step), h.shape[0] - 1])
     ix = np.unique(np.r_[np.arange(0, h.shape[1], step), h.shape[1] - 1])
@@ -304,13 +317,25 @@ def plot_path_3d(
             Line2D([], [], color="0.3", lw=0.8, ls="--", marker="o", ms=3.5,
                    label="control polygon"),
         ]
+    for st, (x, y, ground, top) in zip(stations, masts, strict=True):
+        ax.plot([x, x], [y, y], [ground, top], color=_MAST_COLOUR, lw=2.5, zorder=6,
+                solid_capstyle="butt", gid="station mast")
+        ax.plot([x], [y], [top], zorder=7, gid="station", **_STATION_STYLE)
+        if st.name:
+            ax.text(x, y, top, f"  {st.name}", fontsize=8, color=_MAST_COLOUR, zorder=8,
+                    bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.7))
+    if len(stations):
+        handles.append(Line2D([], [], **_STATION_STYLE,
+                              label=f"ground station{'s' * (len(stations) > 1)} (antenna)"))
+    if handles:
         if own_figure:  # below the axes, outside the plot
             fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8,
                        frameon=False)
         else:
             ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
 
-    zmax = max([float(h.max())] + [float(p[:, 2].max()) for p in paths])
+    zmax = max([float(h.max())] + [float(p[:, 2].max()) for p in paths]
+               + [float(v) for v in masts[:, 3]])
     zmin = float(h.min())
     ax.set_xlim(gx[0], gx[-1])
     ax.set_ylim(gy[0], gy[-1])

@@ -247,3 +247,33 @@ def test_plan_view_crops_to_the_mission():
     fig = plotting.plot_plan_profile(TERRAIN, path, COST, crop=True)
     x0, x1 = fig.axes[0].get_xlim()
     assert x0 <= 2.0 and 8.0 <= x1 < 20.0  # not the whole 0..32 grid
+
+
+def test_path_3d_draws_each_station_as_a_mast_to_its_antenna():
+    from jaxpath.stations import Station
+
+    h = np.asarray(TERRAIN.heights, np.float64)
+    sts = [Station((3.0, 28.0), height=6.0, name="north mast"), Station((30.0, 2.0))]
+    short = np.array([[4.0, 4.0, 50.0], [6.0, 5.0, 55.0], [8.0, 6.0, 55.0], [10.0, 8.0, 50.0]])
+    fig = plotting.plot_path_3d(TERRAIN, [short], stations=sts, crop=True)
+    ax = fig.axes[0]
+    masts = [ln for ln in ax.get_lines() if ln.get_gid() == "station mast"]
+    tops = [ln for ln in ax.get_lines() if ln.get_gid() == "station"]
+    assert len(masts) == len(tops) == 2
+    for st, mast, top in zip(sts, masts, tops, strict=True):
+        (ix, iy), ground = st.position, h[int(st.position[1]), int(st.position[0])]
+        x, y, z = (np.asarray(v, np.float64) for v in mast.get_data_3d())
+        assert x.tolist() == [ix, ix] and y.tolist() == [iy, iy]
+        np.testing.assert_allclose(z, [ground, ground + st.height], atol=1e-4)
+        np.testing.assert_allclose([np.ravel(v)[0] for v in top.get_data_3d()],
+                                   [ix, iy, ground + st.height], atol=1e-4)
+        assert top.get_marker() == "^"
+    assert "ground stations (antenna)" in [t.get_text() for t in fig.legends[0].get_texts()]
+    assert [t.get_text().strip() for t in ax.texts] == ["north mast"]
+    # The crop keeps the stations in view, far as they are from the short path.
+    assert ax.get_xlim()[1] >= 30.0 and ax.get_ylim()[1] >= 28.0
+    assert ax.get_zlim()[1] >= max(h[28, 3] + 6.0, 55.0)
+    # Terrain and stations alone: the masts and a legend, no path.
+    alone = plotting.plot_path_3d(TERRAIN, [], stations=sts[1:])
+    assert [ln.get_gid() for ln in alone.axes[0].get_lines()] == ["station mast", "station"]
+    assert [t.get_text() for t in alone.legends[0].get_texts()] == ["ground station (antenna)"]
