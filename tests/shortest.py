@@ -18,8 +18,9 @@ the point clearing the bilinear ground (touching counts) and the point within th
 antenna's range. :func:`in_sight` marches each ray at :attr:`Stations.steps_per_cell`
 points per grid cell of its run; lattice nodes must be in sight, lattice edges are checked
 at their ends and :data:`LATTICE_SIGHT_CHECKS` points per cell, and string pulling keeps
-every segment in sight at :attr:`Stations.checks_per_cell` points per cell
-(:func:`polyline_in_sight` re-checks a result as finely as asked).
+every segment in sight at :attr:`Stations.checks_per_cell` points per cell. A path that
+hugs a shadow's edge may cut into it between those checks by a few centimetres, which only
+makes the reference shorter.
 
 Example:
   >>> h = np.zeros((16, 16))
@@ -44,15 +45,13 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 __all__ = ["Reference", "Stations", "bilinear", "in_sight", "polyline_in_band",
-           "polyline_in_sight", "polyline_length", "shortest"]
+           "polyline_length", "shortest"]
 
 CHECKS_PER_CELL = 16
 """Samples per grid cell along each checked segment."""
 SLIDE_ROUNDS, SLIDE_TRIES = 8, 6
 """With stations, :func:`_slide`'s step halvings (from half a cell) and the candidates it
 checks per vertex and step."""
-DETOUR_PENALTY = 3.0
-"""How much dearer the edges near a lattice path are made before the next alternative."""
 LATTICE_SIGHT_CHECKS = 1
 """Sight-checked points per grid cell inside each lattice edge (besides its ends)."""
 _MARCH_BLOCK = 1 << 21
@@ -414,17 +413,6 @@ def polyline_in_band(heights, spacing, origin, polyline, *, d_min: float,
     return bool(band.segments_ok(p[:-1], p[1:]).all())
 
 
-def polyline_in_sight(heights, spacing, origin, polyline, stations: Stations, *,
-                      checks_per_cell: float = CHECKS_PER_CELL) -> bool:
-    """Whether every segment of ``polyline`` ``(K, 3)`` stays in sight of ``stations``
-    (checked at ``checks_per_cell`` points per cell, each ray marched at the stations'
-    ``steps_per_cell``)."""
-    sight = _Sight(heights, spacing, tuple(float(v) for v in origin), stations)
-    p = np.asarray(polyline, np.float64)
-    cell = min(_pair(spacing))
-    return bool(_Band._along(p[:-1], p[1:], checks_per_cell, cell, sight.points_ok).all())
-
-
 def in_sight(heights, spacing, origin, stations: Stations, points) -> np.ndarray:
     """``(M,)`` bool: each point ``(M, 3)`` is in sight of some antenna of ``stations``."""
     sight = _Sight(heights, spacing, tuple(float(v) for v in origin), stations)
@@ -433,8 +421,7 @@ def in_sight(heights, spacing, origin, stations: Stations, points) -> np.ndarray
 
 def shortest(heights, spacing, origin, source, destination, *, d_min: float,
              d_max: float, neighbourhood: int | None = None, stride: int = 2, levels: int = 6,
-             passes: int = 4, sweeps: int = 12, stations: Stations | None = None,
-             alternatives: int = 1) -> Reference:
+             passes: int = 4, sweeps: int = 12, stations: Stations | None = None) -> Reference:
     """A near-shortest polyline from ``source`` to ``destination`` inside the band.
 
     Args:
@@ -453,10 +440,6 @@ def shortest(heights, spacing, origin, source, destination, *, d_min: float,
         vertices (``sweeps`` times, default 12), with stations slide them (:func:`_slide`),
         pull the string.
       stations: also stay in line of sight of these (default None: no sight).
-      alternatives: lattice paths to pull (default 1), the shortest result kept: after each,
-        the edges within ``2 stride`` cells (in plan) of it cost :data:`DETOUR_PENALTY`
-        times more, so that the next one may take another way (over a hill or around
-        it; a shadow's either side), which a coarse lattice can rank wrongly.
 
     Raises ``ValueError`` when the lattice joins no path between the endpoints.
     """
@@ -478,42 +461,21 @@ def shortest(heights, spacing, origin, source, destination, *, d_min: float,
     rows = np.concatenate([i, np.full(si.size, v), np.full(di.size, v + 1)])
     cols = np.concatenate([j, si, di])
     graph = coo_matrix((np.concatenate([w, sw, dw]), (rows, cols)), shape=(v + 2, v + 2))
-    everything = np.concatenate([nodes, src[None], dst[None]])
-    best, lattice_length = None, np.inf
-    weights = graph.tocsr()
-    for attempt in range(alternatives):
-        dist, pred = dijkstra(weights, directed=False, indices=v, return_predecessors=True)
-        if not np.isfinite(dist[v + 1]):
-            if attempt == 0:
-                raise ValueError("the lattice joins no path inside the band (and in sight) "
-                                 "between the endpoints")
-            break
-        order, k = [], v + 1
-        while k >= 0:
-            order.append(k)
-            k = pred[k]
-        points = everything[order[::-1]]
-        path = _pull(points, band)
-        for _ in range(passes):
-            path = _relax(_subdivide(path, 4), band, sweeps)
-            if band.sight is not None:  # (the band alone keeps its former references)
-                path = _slide(path, band, 0.5 * min(band.sx, band.sy), SLIDE_ROUNDS)
-            path = _pull(path, band)
-        if best is None or polyline_length(path) < polyline_length(best):
-            best, lattice_length = path, polyline_length(points)
-        if attempt + 1 < alternatives:  # make the way just taken dear
-            near = _near_plan(everything, points, 2.0 * stride * max(band.sx, band.sy))
-            coo = weights.tocoo()
-            dear = near[coo.row] | near[coo.col]
-            weights = coo_matrix((np.where(dear, DETOUR_PENALTY, 1.0) * coo.data,
-                                  (coo.row, coo.col)), shape=coo.shape).tocsr()
-    return Reference(polyline=best, length=polyline_length(best),
-                     lattice_length=lattice_length, straight=straight)
-
-
-def _near_plan(nodes: np.ndarray, path: np.ndarray, radius: float) -> np.ndarray:
-    """``(V,)`` bool: node within ``radius`` (horizontally) of a vertex of ``path``."""
-    near = np.zeros(len(nodes), bool)
-    for p in path:
-        near |= np.linalg.norm(nodes[:, :2] - p[:2], axis=1) <= radius
-    return near
+    dist, pred = dijkstra(graph.tocsr(), directed=False, indices=v, return_predecessors=True)
+    if not np.isfinite(dist[v + 1]):
+        raise ValueError("the lattice joins no path inside the band (and in sight) between "
+                         "the endpoints")
+    order, k = [], v + 1
+    while k >= 0:
+        order.append(k)
+        k = pred[k]
+    points = np.concatenate([nodes, src[None], dst[None]])[order[::-1]]
+    lattice_length = polyline_length(points)
+    path = _pull(points, band)
+    for _ in range(passes):
+        path = _relax(_subdivide(path, 4), band, sweeps)
+        if band.sight is not None:  # (the band alone keeps its former references)
+            path = _slide(path, band, 0.5 * min(band.sx, band.sy), SLIDE_ROUNDS)
+        path = _pull(path, band)
+    return Reference(polyline=path, length=polyline_length(path), lattice_length=lattice_length,
+                     straight=straight)

@@ -2,7 +2,9 @@
 independent references written here: a plain NumPy ray march over scipy's bilinear
 interpolation (one point and one station at a time), a dense march (4000 points a ray) for
 the exact checks, hand-worked walls and ranges, GeoJSON files read plain and through a
-pyproj georeference, and one plan whose straight line hides behind a hill."""
+pyproj georeference, and one plan whose straight line hides behind a hill, against the
+shortest path in the band and in sight (tests/shortest.py with stations, itself checked on
+hand-worked shadows and ranges)."""
 
 from __future__ import annotations
 
