@@ -1,5 +1,6 @@
 """The one place jaxpath tunes its backend: XLA compile options, JAX's persistent
-compilation cache and the split of the host CPU into devices.
+compilation cache (with the traced programs kept by ``jax.export`` beside it) and the split
+of the host CPU into devices.
 
 An option is kept only where a benchmark showed it pays 20% or more on a target; each one
 names its figure (2 cores, jaxlib 0.10). Options are passed per program
@@ -9,9 +10,13 @@ names its figure (2 cores, jaxlib 0.10). Options are passed per program
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
+import pickle
 import re
 import stat
+import sys
+import threading
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -72,6 +77,203 @@ def jit(fn: Callable | None = None, *, options: dict[str, Any] | None = None,
         return functools.partial(jit, options=options, **kwargs)
     options = COMPILER_OPTIONS if options is None else options
     return jax.jit(fn, compiler_options=options or None, **kwargs)
+
+
+EXPORTS = "jaxpath-exports"
+"""The folder, inside JAX's persistent cache folder, of the traced programs (``jax.export``)."""
+
+
+class Program:
+    """``jax.jit(fn, static_argnames=..., donate_argnums=..., compiler_options=options)``
+    whose traced program is kept beside JAX's persistent compilation cache.
+
+    JAX's cache skips XLA's compile, but a fresh process still traces and lowers every
+    program; with the cache on (:func:`use_cache`), a ``Program`` keeps each traced program
+    as a ``jax.export`` serialisation in the cache folder's ``jaxpath-exports`` and a later
+    process calls the deserialised program instead of tracing ``fn`` again (the paper
+    grid's generation scan: 0.96-1.09 s to trace and lower, 0.24-0.27 s to deserialise and
+    lower its call, on 2 loaded cores). Results are those of the plain jit (the same
+    StableHLO; checked in tests/test_backend.py).
+
+    A program is kept only where its key says everything that shaped it: this jaxpath's
+    source, the versions of JAX, jaxlib, NumPy and Python, JAX's numeric settings, the
+    static arguments and every input's structure, shape, dtype and sharding. For a
+    function from outside jaxpath, where the inputs hold a pytree node from outside jaxpath
+    and JAX (a user's cost term: the key cannot see their code), where a static argument
+    has no stable ``repr``, or without the cache (or flatbuffers, which ``jax.export``
+    serialises with), it is the plain jit.
+
+    ``lower(*args, **static)`` and ``eval_shape`` work as jit's (``lower(...).compile()``
+    fills the cache the next call uses).
+    """
+
+    def __init__(self, fn: Callable, *, static_argnames: tuple[str, ...] | str = (),
+                 donate_argnums: tuple[int, ...] | int = (),
+                 options: dict[str, Any] | None = None) -> None:
+        self._fn = fn
+        self._name = f"{fn.__module__}.{fn.__qualname__}"
+        self._own = fn.__module__.split(".")[0] == "jaxpath"  # its code in the key
+        self._donate = ((donate_argnums,) if isinstance(donate_argnums, int)
+                        else tuple(donate_argnums))
+        self._options = COMPILER_OPTIONS if options is None else options
+        self.jitted = jax.jit(fn, static_argnames=static_argnames,
+                              donate_argnums=donate_argnums,
+                              compiler_options=self._options or None)
+        """The plain ``jax.jit`` of ``fn``."""
+        self._memo: dict[str, tuple[Callable, Any, Any]] = {}
+        self._lock = threading.Lock()
+        functools.update_wrapper(self, fn)
+
+    def __call__(self, *args: Any, **static: Any) -> Any:
+        entry = self._entry(args, static)
+        if entry is None:
+            return self.jitted(*args, **static)
+        call, out_tree, _ = entry
+        return jax.tree.unflatten(out_tree, call(*jax.tree.leaves(args)))
+
+    def lower(self, *args: Any, **static: Any) -> Any:
+        entry = self._entry(args, static)
+        if entry is None:
+            return self.jitted.lower(*args, **static)
+        return entry[0].lower(*jax.tree.leaves(args))
+
+    def eval_shape(self, *args: Any, **static: Any) -> Any:
+        entry = self._entry(args, static)
+        if entry is None:
+            return self.jitted.eval_shape(*args, **static)
+        _, out_tree, exp = entry
+        return jax.tree.unflatten(out_tree, [
+            jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type)
+            for a in exp.out_avals])
+
+    def _entry(self, args: tuple, static: dict[str, Any]) -> tuple[Callable, Any, Any] | None:
+        """``(jit of the exported call, output tree, Exported)``, or None: the plain jit."""
+        folder = _exports_folder() if self._own else None
+        if folder is None:
+            return None
+        leaves, tree = jax.tree.flatten(args)
+        key = _program_key(self._name, tree, leaves, static)
+        if key is None:
+            return None
+        with self._lock:
+            entry = self._memo.get(key)
+            if entry is None:
+                entry = self._memo[key] = self._load_or_export(folder, key, tree, leaves,
+                                                               static, args)
+        return entry
+
+    def _load_or_export(self, folder: Path, key: str, tree: Any, leaves: list,
+                        static: dict[str, Any], args: tuple) -> tuple[Callable, Any, Any]:
+        path = folder / (hashlib.sha256(key.encode()).hexdigest() + ".pickle")
+        try:
+            out_tree, blob = pickle.loads(path.read_bytes())
+            exp = jax.export.deserialize(blob)
+        except (OSError, EOFError, pickle.UnpicklingError, ValueError, TypeError):
+            found: dict[str, Any] = {}
+
+            def flat(*xs: Any) -> list:
+                out_leaves, found["tree"] = jax.tree.flatten(
+                    self._fn(*jax.tree.unflatten(tree, xs), **static))
+                return out_leaves
+
+            exp = jax.export.export(jax.jit(flat))(*leaves)
+            out_tree = found["tree"]
+            part = path.with_suffix(f".{os.getpid()}.{threading.get_ident()}.part")
+            try:
+                part.write_bytes(pickle.dumps((out_tree, exp.serialize())))
+                os.replace(part, path)  # whole or not at all, for a process reading it
+            except OSError:  # a full disk: this process runs it all the same
+                part.unlink(missing_ok=True)
+        first = [sum(len(jax.tree.leaves(a)) for a in args[:i]) for i in range(len(args) + 1)]
+        donate = tuple(j for i in self._donate for j in range(first[i], first[i + 1]))
+        call = jax.jit(exp.call, donate_argnums=donate, compiler_options=self._options or None)
+        return call, out_tree, exp
+
+
+@functools.cache
+def _source_hash() -> str:
+    """A digest of every source file of this jaxpath."""
+    digest = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        digest.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+_OWN = ("jaxpath", "jax", "jaxlib", "builtins", "collections")
+_PLAIN = (bool, int, float, str, bytes, type(None))
+
+
+def _plain(value: Any) -> bool:
+    """A value whose ``repr`` names it fully (primitives, and tuples of them)."""
+    if isinstance(value, (tuple, list)):
+        return all(_plain(v) for v in value)
+    return isinstance(value, _PLAIN)
+
+
+def _own_tree(tree: Any) -> bool:
+    """Every node of ``tree`` is a container or a jaxpath class, with plain static data."""
+    data = tree.node_data()
+    if data is not None:
+        kind, aux = data
+        if kind.__module__.split(".")[0] not in _OWN or not _plain(aux):
+            return False
+    return all(_own_tree(c) for c in tree.children())
+
+
+def _leaf_key(x: Any) -> str:
+    if isinstance(x, (jax.Array, jax.ShapeDtypeStruct)):
+        # A mesh's layout is part of the program; one device's (or none given) is not.
+        where = x.sharding if isinstance(x.sharding, jax.sharding.NamedSharding) else ""
+        return f"{x.dtype}{x.shape}w{int(x.weak_type)}{where}"
+    if hasattr(x, "dtype") and hasattr(x, "shape"):  # NumPy arrays and scalars
+        return f"{x.dtype}{tuple(x.shape)}np"
+    return type(x).__name__  # a Python scalar: weakly typed
+
+
+def _program_key(name: str, tree: Any, leaves: list, static: dict[str, Any]) -> str | None:
+    """Everything that shapes the traced program of ``name`` on these inputs, or None
+    where that cannot be told without tracing."""
+    if not _own_tree(tree):
+        return None
+    statics = repr(sorted(static.items()))
+    if " at 0x" in statics:  # an object known only by its address
+        return None
+    settings = tuple(getattr(jax.config, k) for k in (
+        "jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_dtype_promotion",
+        "jax_default_prng_impl", "jax_threefry_partitionable", "jax_numpy_rank_promotion"))
+    import numpy as np
+
+    return "\n".join([
+        "jaxpath-export-1", name, _source_hash(), jax.__version__, jaxlib.__version__,
+        np.__version__, sys.version, repr(settings), jax.default_backend(),
+        str(jax.device_count()), statics, str(tree), *map(_leaf_key, leaves)])
+
+
+def _exports_folder() -> Path | None:
+    """The folder of the traced programs (inside JAX's cache folder, made private), or None:
+    no persistent cache, no flatbuffers, or a folder other users could write."""
+    cache = jax.config.jax_compilation_cache_dir
+    if not cache:
+        return None
+    return _exports_in(str(cache))
+
+
+@functools.cache
+def _exports_in(cache: str) -> Path | None:
+    try:
+        import flatbuffers  # noqa: F401  (jax.export's serialisation needs it)
+    except ImportError:
+        return None
+    path = Path(cache).expanduser().resolve() / EXPORTS
+    try:
+        if _not_private(path) is None:
+            _make_private(path)
+            if _not_private(path) is None:
+                return path
+    except OSError:
+        pass
+    return None
 
 
 def _make_private(path: Path) -> None:

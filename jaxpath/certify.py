@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpath import spline
-from jaxpath.backend import jit
+from jaxpath.backend import Program
 from jaxpath.terrain import Terrain, height_at
 
 __all__ = ["MAX_SAMPLES", "Certificate", "certify", "chords", "clearance_rates",
@@ -158,7 +158,6 @@ def _curve_at(points: jax.Array, counts: jax.Array, u: jax.Array) -> jax.Array:
     return d[3]
 
 
-@functools.partial(jit, static_argnames=("batched",))
 def _clearance_range(terrain, points, counts, samples, *, batched):
     """Per path: min and max height above the ground over ``samples`` (traced) evenly spaced
     parameters, and the distance along the sampled curve where each lies."""
@@ -193,6 +192,9 @@ def _clearance_range(terrain, points, counts, samples, *, batched):
              jnp.zeros_like(inf))
     lo, at_lo, hi, at_hi, _, _ = jax.lax.fori_loop(0, -(-samples // BLOCK), block, start)
     return lo, hi, at_lo, at_hi
+
+
+_clearance_range = Program(_clearance_range, static_argnames=("batched",))
 
 
 def clearance_rates(terrain: Terrain, points, counts) -> np.ndarray:
@@ -241,11 +243,12 @@ def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
     for start in range(0, size, PATHS):  # fixed-size blocks of paths: one program for any B
         rows = take[start:start + PATHS]
         t = jax.tree.map(lambda x, rows=rows: x[rows], terrain) if batched else terrain
-        parts.append(jax.device_get(_clearance_range(
-            t, jnp.asarray(points[rows]), jnp.asarray(counts[rows]), jnp.int32(samples),
-            batched=batched)))
-    lo, hi, at_lo, at_hi = (np.concatenate(v)[:b].astype(np.float64) for v in zip(*parts,
-                                                                                strict=True))
+        # NumPy in (an eager jnp.asarray compiles a program of its own); every block is
+        # dispatched before the first is fetched.
+        parts.append(_clearance_range(t, points[rows], counts[rows], np.int32(samples),
+                                      batched=batched))
+    lo, hi, at_lo, at_hi = (np.concatenate(v)[:b].astype(np.float64)
+                            for v in zip(*jax.device_get(parts), strict=True))
     bound = rate / (2.0 * (samples - 1))
     checks = np.ones(b, bool)
     for t in terms:

@@ -31,7 +31,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga, io, polish
-from jaxpath.backend import COMPILER_OPTIONS, ONCE_OPTIONS, SCAN_OPTIONS
+from jaxpath.backend import ONCE_OPTIONS, SCAN_OPTIONS, Program
 from jaxpath.certify import certify, clearance_rates, sample_count
 from jaxpath.costs import CostSettings, check_population, evaluate_population
 from jaxpath.ga import Config, GASettings, GAState, Problem, Records
@@ -301,10 +301,9 @@ def _scan_runs(state, problem: Problem, params, *, cfg, length: int, batched_ter
 
 _STATIC = ("cfg", "batched_terrain", "batching")
 _AHEAD = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxpath")
-_init_batch = jax.jit(_init_runs, static_argnames=_STATIC,
-                      compiler_options=ONCE_OPTIONS or None)
-_scan_batch = jax.jit(_scan_runs, static_argnames=(*_STATIC, "length"), donate_argnums=0,
-                      compiler_options=SCAN_OPTIONS or None)
+_init_batch = Program(_init_runs, static_argnames=_STATIC, options=ONCE_OPTIONS)
+_scan_batch = Program(_scan_runs, static_argnames=(*_STATIC, "length"), donate_argnums=0,
+                      options=SCAN_OPTIONS)
 
 
 # Sharded over a mesh: every device runs the batched program above on its block of runs
@@ -338,10 +337,10 @@ def _scan_sharded_runs(state, problem, params, *, cfg, length, batched_terrain, 
                       out_specs=P(RUNS))(state, problem, params)
 
 
-_init_sharded = jax.jit(_init_sharded_runs, static_argnames=(*_STATIC, "mesh"),
-                        compiler_options=ONCE_OPTIONS or None)
-_scan_sharded = jax.jit(_scan_sharded_runs, static_argnames=(*_STATIC, "length", "mesh"),
-                        donate_argnums=0, compiler_options=SCAN_OPTIONS or None)
+_init_sharded = Program(_init_sharded_runs, static_argnames=(*_STATIC, "mesh"),
+                        options=ONCE_OPTIONS)
+_scan_sharded = Program(_scan_sharded_runs, static_argnames=(*_STATIC, "length", "mesh"),
+                        donate_argnums=0, options=SCAN_OPTIONS)
 
 
 def _evaluate_runs(terrain, mission, terms, points, counts, *, config, batched_terrain):
@@ -354,8 +353,7 @@ def _evaluate_runs(terrain, mission, terms, points, counts, *, config, batched_t
     return ev.raw, ev.satisfied, ev.scaled, ev.cost
 
 
-_evaluate_each = jax.jit(_evaluate_runs, static_argnames=("config", "batched_terrain"),
-                         compiler_options=COMPILER_OPTIONS or None)
+_evaluate_each = Program(_evaluate_runs, static_argnames=("config", "batched_terrain"))
 
 
 def dense_check(terrain: Terrain, points, counts, settings: CostSettings,
@@ -370,8 +368,8 @@ def dense_check(terrain: Terrain, points, counts, settings: CostSettings,
     samples = samples or dense_samples(points, counts, _first(terrain), settings.samples)
     dense = settings.replace(samples=samples, margin=0.0)
     check_population(points, counts, dense)
-    raw, sat, _, _ = _evaluate_each(terrain, dense.mission(), dense.terms(), jnp.asarray(points),
-                                    jnp.asarray(counts), config=dense.config(),
+    raw, sat, _, _ = _evaluate_each(terrain, dense.mission(), dense.terms(), points, counts,
+                                    config=dense.config(),
                                     batched_terrain=terrain.heights.ndim == 3)
     return np.asarray(raw, np.float64), np.asarray(sat), samples
 
@@ -507,8 +505,9 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
         state = place(state)
     else:
         keys = place(_seed_keys(pad_runs(seeds, size)))
-        args = (keys, problem, place(jnp.asarray(strat)), on_device(jnp.int32(gs.n_init)),
-                on_device(jnp.int32(gs.effective_threshold())), params,
+        # NumPy in, never eager jnp: each eager op is a program to compile (or load).
+        args = (keys, problem, place(strat), on_device(np.int32(gs.n_init)),
+                on_device(np.int32(gs.effective_threshold())), params,
                 None if inputs.initial is None else on_device(inputs.initial))
         # The first scan compiles in a thread while the initial population's program compiles
         # here (jit's cache then holds it): a cold 4-run plan 4.9 -> 3.8 s on 2 cores.

@@ -184,3 +184,60 @@ def test_the_options_compile():
     for options in (backend.COMPILER_OPTIONS, backend.SCAN_OPTIONS, backend.ONCE_OPTIONS):
         f = backend.jit(lambda x: jnp.cumsum(jnp.sin(x)).sum(), options=options)
         assert abs(float(f(jnp.zeros(5)))) < 1e-6
+
+
+def _dense_inputs():
+    """A dense re-check's inputs (planner._evaluate_each) on a small terrain."""
+    import numpy as np
+
+    from jaxpath import presets, terrain
+
+    t = terrain.hill(size=16, height_range=20.0, seed=3)
+    cs = presets.PAPER_COST.replace(samples=40)
+    src, dst = (1.0, 1.0, float(t.height(1.0, 1.0)) + 10.0), (14.0, 14.0, 30.0)
+    m = cs.mission(np.asarray(src, np.float32), np.asarray(dst, np.float32))
+    pts = np.repeat(np.linspace(src, dst, cs.max_points, dtype=np.float32)[None], 3, 0)
+    return cs, (t, m, cs.terms(), jnp.asarray(pts), jnp.asarray(np.full(3, 6, np.int32)))
+
+
+def test_a_traced_program_is_kept_and_loaded_untraced(tmp_path):
+    from jaxpath import planner
+
+    cs, args = _dense_inputs()
+    static = {"config": cs.config(), "batched_terrain": False}
+    plain = jax.device_get(planner._evaluate_each.jitted(*args, **static))
+    assert backend.use_cache(tmp_path / "cache") is not None
+    kept = jax.device_get(planner._evaluate_each(*args, **static))
+    files = list((tmp_path / "cache" / backend.EXPORTS).iterdir())
+    assert len(files) == 1 and _mode(tmp_path / "cache" / backend.EXPORTS) == 0o700
+    # As a later process would: a new Program whose function must not be traced again.
+    fresh = backend.Program(planner._evaluate_runs, static_argnames=("config",
+                                                                      "batched_terrain"))
+    fresh._fn = lambda *a, **k: pytest.fail("traced again")
+    loaded = jax.device_get(fresh(*args, **static))
+    shapes = fresh.eval_shape(*args, **static)
+    for a, b, c, s in zip(plain, kept, loaded, shapes, strict=True):
+        assert a.dtype == b.dtype == c.dtype and a.shape == s.shape
+        assert (a == b).all() and (a == c).all()  # bit-identical to the plain jit
+
+
+def test_a_term_from_outside_jaxpath_is_not_kept(tmp_path):
+    from jaxpath import costs, planner
+
+    @costs.term(name="ceiling", constraint=True)
+    class Ceiling:
+        z_max: float
+        weight: float = 1.0
+
+        def penalty(self, s):
+            return jnp.maximum(0.0, s.z - self.z_max)
+
+        def bound(self, s):
+            return s.samples * jnp.maximum(s.upper[2] - self.z_max, 1e-6)
+
+    cs, args = _dense_inputs()
+    cs = cs.replace(extra_terms=(Ceiling(z_max=25.0),))
+    args = (*args[:2], cs.terms(), *args[3:])
+    assert backend.use_cache(tmp_path / "cache") is not None
+    planner._evaluate_each(*args, config=cs.config(), batched_terrain=False)
+    assert not list((tmp_path / "cache" / backend.EXPORTS).iterdir())  # its code is unseen
