@@ -450,7 +450,9 @@ def _run_child(code: str, args: dict, *, timeout: float = 3600.0,
     """
     with tempfile.TemporaryFile() as err:
         t0 = time.perf_counter()
-        p = subprocess.Popen([sys.executable, "-c", code, json.dumps(args)],
+        # -P: no working folder first on the child's path, so that it imports the jaxpath
+        # of PYTHONPATH (this bench's), also when run from another checkout's root.
+        p = subprocess.Popen([sys.executable, "-P", "-c", code, json.dumps(args)],
                              stdout=subprocess.PIPE, stderr=err,
                              env=_child_env() if env is None else env)
         try:
@@ -846,6 +848,17 @@ def format_table(report: dict) -> str:
             "re-check; children/s = 2 λ per generation per run.")
     if "targets" in report:
         lines += ["", *_format_targets(report["targets"])]
+    if "grid" in report:
+        g = report["grid"]
+        peak = max(g[k]["peak_rss_bytes"] or 0 for k in ("cold", "cache_fill", "cached"))
+        lines += ["", f"Paper grid (target b), fresh processes: cold {g['cold']['wall_s']:.2f} "
+                  f"s, filling the cache {g['cache_fill']['wall_s']:.2f} s, cache warm "
+                  f"{g['cached']['wall_s']:.2f} s; peak memory {peak / 1e9:.2f} GB"]
+    if "compile" in report:
+        c = report["compile"]
+        lines += ["", f"Compile (target c), fresh process: first jaxpath.run "
+                  f"{c['first_s']:.2f} s, warm {c['warm_s']:.2f} s, difference "
+                  f"{c['compile_s']:.2f} s"]
     if "scaling" in report:
         lines += ["", *_format_scaling(report["scaling"])]
     return "\n".join(lines)
@@ -959,8 +972,10 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help="small sizes for a smoke test (N=200,1024; 100 generations; 8 runs "
                         "at λ = 1, 2 at λ = 100)")
-    p.add_argument("--only", choices=("cost", "ga", "targets", "scaling"),
-                   help="run only one part (--targets / --scaling still add theirs)")
+    p.add_argument("--only", choices=("cost", "ga", "targets", "scaling", "grid", "compile"),
+                   help="run only one part (--targets / --scaling still add theirs); grid: "
+                        "target b alone (the paper grid cold, filling the cache, cached), "
+                        "compile: target c alone (first minus warm jaxpath.run)")
     p.add_argument("--targets", action=argparse.BooleanOptionalAction, default=None,
                    help="check issue 5's targets with pass/fail (default: on, off with "
                         "--quick)")
@@ -1026,6 +1041,10 @@ def _run(a, sizes, generations, runs, lambda_runs, log) -> dict[str, Any]:
         report["targets"] = bench_targets(
             report.get("cost", {}).get("rows"), quick=a.quick, repeats=a.repeats,
             min_time=a.min_time, ga_rows=report.get("ga", {}).get("rows", ()), log=log)
+    if "grid" in parts:
+        report["grid"] = bench_grid(log=log)
+    if "compile" in parts:
+        report["compile"] = bench_compile(log=log)
     if "scaling" in parts:
         sc = bench_scaling(quick=a.quick, repeats=a.repeats, min_time=a.min_time, log=log)
         sc["files"] = write_scaling(sc, a.out, report["machine"])
