@@ -624,6 +624,20 @@ def _read_zones(plan: dict[str, Any], setup, source, destination) -> list[Any]:
     return zones
 
 
+def _check_endpoints_in_band(terrain, source, destination, cs, metres: bool) -> None:
+    """A CLIError when an endpoint flies outside the clearance band: no path from it can be
+    safe, so refuse before any compiled work (the library only warns)."""
+    unit = " m" if metres else ""
+    for name, p in (("source", source), ("destination", destination)):
+        above = float(p[2]) - float(terrain.height(p[0], p[1]))
+        if not cs.d_min <= above <= cs.d_max:
+            raise CLIError(
+                f"the {name} flies {above:.4g}{unit} above the ground, outside the clearance "
+                f"band [{cs.d_min:g}, {cs.d_max:g}]{unit} (--d-min, --d-max): no path from it "
+                "can be safe; give it an altitude in the band (--altitude, or Z/ALT) or widen "
+                "the band")
+
+
 def _zone_text(zone, georef) -> str:
     """A zone as a user reads it: its name, shape and place (lat/lon where georeferenced)."""
     def at(x: float, y: float) -> str:
@@ -1230,6 +1244,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         user_set = set(config["cost"]) | {f.name for f in fields
                                           if f.section == "cost" and f.dest in given}
         cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
+    _check_endpoints_in_band(terrain, source, destination, cs, setup.georef is not None)
     zones = _read_zones(plan, setup, source, destination)
     zone_buffer = None
     if zones:

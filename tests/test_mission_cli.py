@@ -155,6 +155,10 @@ def test_csvs_say_their_units_and_have_lat_lon(mission):
     (["--zones", "missing.geojson"], "--zones: file not found: missing.geojson"),
     (["--max-climb", 95], "Climb.max_climb_deg=95.0 must lie in (0, 90)"),
     (["--min-turn-radius", -3], "TurnRadius.min_radius=-3.0"),
+    (["--altitude", 200], "the source flies 200 above the ground, outside the clearance band "
+                          "[5, 30] (--d-min, --d-max)"),
+    (["--altitude", 20, "--d-min", 25, "--d-max", 40],
+     "the source flies 20 above the ground, outside the clearance band [25, 40]"),
 ])
 def test_bad_mission_arguments_are_one_line_errors(tmp_path, capsys, extra, needle):
     out = tmp_path / "o"
