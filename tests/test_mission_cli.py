@@ -184,8 +184,14 @@ def test_latitude_out_of_range_and_endpoint_in_a_zone(mission, tmp_path, capsys)
     assert f"lat {tower_lat:.6f}, lon {tower_lon:.6f}" in err, err
 
 
-def test_a_station_keeps_the_plan_in_sight(tmp_path):
+def test_a_station_keeps_the_plan_in_sight(tmp_path, monkeypatch):
     """A 15 m hill hides most of the straight line from a station on its far side."""
+    from jaxpath import plotting
+
+    drawn = []  # the stations each 3-D view was given
+    real_3d = plotting.plot_path_3d
+    monkeypatch.setattr(plotting, "plot_path_3d",
+                        lambda *a, **kw: drawn.append(kw.get("stations")) or real_3d(*a, **kw))
     yy, xx = np.mgrid[0:48, 0:48].astype(np.float64)
     hill = 15.0 * np.exp(-((xx - 24.0) ** 2 + (yy - 16.0) ** 2) / 32.0)
     dem = tmp_path / "hill.npy"
@@ -212,6 +218,9 @@ def test_a_station_keeps_the_plan_in_sight(tmp_path):
     ground = ((hill[j0, i0] * (1 - tx) + hill[j0, i0 + 1] * tx) * (1 - ty)
               + (hill[j0 + 1, i0] * (1 - tx) + hill[j0 + 1, i0 + 1] * tx) * ty)
     assert (ray[..., 2] >= ground - 1e-6).all()
+    # path3d.png shows the station too, at the antenna the plan used.
+    assert len(drawn) == 1 and len(drawn[0]) == 1
+    np.testing.assert_allclose(drawn[0][0].position[:2], antenna[:2])
 
 
 def test_a_sweep_covers_its_area_on_the_command_line(tmp_path):
