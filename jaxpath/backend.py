@@ -186,8 +186,14 @@ class Program:
                 part.unlink(missing_ok=True)
         first = [sum(len(jax.tree.leaves(a)) for a in args[:i]) for i in range(len(args) + 1)]
         donate = tuple(j for i in self._donate for j in range(first[i], first[i + 1]))
-        call = jax.jit(exp.call, donate_argnums=donate, compiler_options=self._options or None)
-        return call, out_tree, exp
+
+        def call(*xs: Any) -> Any:
+            return exp.call(*xs)
+
+        # Named after fn, so that JAX's cache entries say which program they hold.
+        call.__name__ = call.__qualname__ = self._fn.__name__
+        return (jax.jit(call, donate_argnums=donate, compiler_options=self._options or None),
+                out_tree, exp)
 
 
 @functools.cache
