@@ -1388,7 +1388,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     def terms_text(values: dict[str, float]) -> str:
         return ", ".join(f"{k} {v:.4g}" for k, v in values.items() if k != "length")
 
-    length = (f"length {t['length']:.2f} (dense {d['length']:.2f}), "
+    unit = " m" if georef is not None else ""
+    length = (f"length {t['length']:.2f}{unit} (dense {d['length']:.2f}{unit}), "
               if "length" in t else "")
     n_dense = int(np.sum(result.dense_feasible))
     n_feas = int(np.sum(result.feasible))
@@ -1410,8 +1411,9 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"  {length}{len(ctrl)} control points, cost {result.best_cost[best]:.5f}",
         f"  terms: {terms_text(t)}; dense: {terms_text(d)}",
         f"  clearance over the whole curve: {cert.clearance_min[best]:.4g} to "
-        f"{cert.clearance_max[best]:.4g} above the ground at {cert.samples} samples, within "
-        f"{cert.bound[best]:.3g} between them (band [{cs.d_min:g}, {cs.d_max:g}]): "
+        f"{cert.clearance_max[best]:.4g}{unit} above the ground at {cert.samples} samples, "
+        f"within {cert.bound[best]:.3g}{unit} between them (band [{cs.d_min:g}, "
+        f"{cs.d_max:g}]{unit}): "
         f"{'certified' if cert.certified[best] else 'not certified'}",
         f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense, "
         f"{n_safe}/{seeds.size} certified",
