@@ -524,7 +524,8 @@ def _plan_options() -> list[_Option]:
                 "also write the safe path as waypoints an autopilot loads, the format from "
                 "the extension: .waypoints (QGroundControl WPL 110), .plan (QGroundControl, "
                 "zones as its geofence), .geojson (LineString lon, lat, alt); repeatable; "
-                "needs a georeferenced terrain. The straight legs between waypoints are "
+                "FILE is relative to the current folder, not --out; needs a georeferenced "
+                "terrain. The straight legs between waypoints are "
                 "checked exactly against the band",
                 {"action": "append", "metavar": "FILE"}),
         _Option("export_altitude", ("--export-altitude",), _choice(("msl", "terrain")),
@@ -1377,9 +1378,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     elif exports:
         deviation = plan["max_deviation"] or (cs.d_max - cs.d_min) / 10.0
         try:
-            files, export_note = _export(exports, terrain, georef, curve[:, 1:4], cs,
-                                         deviation, plan["export_altitude"], zones)
-            written += files
+            _, export_note = _export(exports, terrain, georef, curve[:, 1:4], cs,
+                                     deviation, plan["export_altitude"], zones)
         except ValueError as e:
             export_note = f"not exported: {e}"
 
@@ -1481,7 +1481,7 @@ def _export(paths: Sequence[str], terrain, georef, curve, cs, deviation: float,
     ref = "above this DEM's ground" if frame == 10 else "above mean sea level"
     return files, (f"exported {len(v)} waypoints (legs within {deviation:.3g} m of the curve, "
                    f"clearance {lo.min():.4g} to {hi.max():.4g} m along the legs; altitudes "
-                   f"in metres {ref}): {', '.join(p.name for p in files)}")
+                   f"in metres {ref}): {', '.join(str(p) for p in files)}")
 
 
 def _fields_of(settings) -> dict[str, Any]:

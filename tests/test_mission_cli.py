@@ -90,7 +90,10 @@ def test_the_mission_is_safe_and_its_summary_names_the_frame(mission):
     assert out.startswith("verdict: SAFE")
     assert "frame: WGS 84 / UTM zone 17N (EPSG:32617)" in out
     assert "grid 33 x 33 cells of 30 x 30 m" in out
-    assert "exported " in out and "m.waypoints" in out
+    # The exports are named where they are (not in --out's listing, where they are not).
+    assert "exported " in out and str(mission["exports"][0]) in out
+    listing = out.split(f"files to {mission['out']}/:", 1)[1].split("exported ", 1)[0]
+    assert "m.waypoints" not in listing and "curve.csv" in listing
     meta = json.loads((mission["out"] / "result.json").read_text())
     assert meta["georef"]["crs_name"] == "WGS 84 / UTM zone 17N (EPSG:32617)"
     assert "no_fly" in meta["constraint_names"]
