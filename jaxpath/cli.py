@@ -1148,7 +1148,8 @@ def _write_plots(out: Path, terrain, ctrl, result, best: int, title: str, *,
     figures = {
         "path3d.png": lambda: plotting.plot_path_3d(
             terrain, [ctrl], title=title, labels=[f"best path (seed {seed})"],
-            band=(cs.d_min, cs.d_max), units=units, crop=True, stations=stations),
+            band=(cs.d_min, cs.d_max), units=units, crop=True, stations=stations,
+            zones=zones),
         "profile.png": lambda: plotting.plot_plan_profile(
             terrain, ctrl, cs, title=f"{title}: best path, seed {seed}", units=units,
             zones=zones, stations=stations, crop=True,

@@ -202,21 +202,60 @@ def _crop(gx: np.ndarray, gy: np.ndarray, h: np.ndarray, pts: np.ndarray):
     return gx[sx], gy[sy], h[sy, sx]
 
 
-def _draw_zones(ax: Axes, zones: Sequence) -> list:
-    """No-fly zones on a plan view: hatched red outlines; returns a legend handle."""
-    from matplotlib.patches import Circle, Patch, Polygon
+def _zone_ring(zone, points: int = 64) -> np.ndarray:
+    """``(m, 2)`` a zone's outline in x, y: a cylinder's circle, a prism's polygon."""
+    if hasattr(zone, "radius"):
+        a = np.linspace(0.0, 2.0 * np.pi, points, endpoint=False)
+        return np.asarray(zone.centre) + zone.radius * np.column_stack([np.cos(a), np.sin(a)])
+    return np.asarray(zone.vertices, np.float64)
+
+
+_ZONE_FACE, _ZONE_EDGE = (0.85, 0.1, 0.1, 0.18), "#b00000"
+
+
+def _zone_patch(zones: Sequence) -> list:
+    """The zones' legend handle (none without zones)."""
+    from matplotlib.patches import Patch
+
+    if not zones:
+        return []
+    return [Patch(facecolor=_ZONE_FACE, edgecolor=_ZONE_EDGE, hatch="//",
+                  label=f"no-fly zone{'s' if len(zones) > 1 else ''} ({len(zones)})")]
+
+
+def _draw_zones_3d(ax, zones: Sequence, zmin: float, zmax: float) -> None:
+    """No-fly zones in a 3-D view: translucent walls (gid ``"zone"``) from the zone's floor
+    to its ceiling, clipped to ``[zmin, zmax]`` (an open end at the view's edge)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     for z in zones:
-        style = {"facecolor": (0.85, 0.1, 0.1, 0.18), "edgecolor": "#b00000", "lw": 1.4,
-                 "hatch": "//", "zorder": 3}
+        ring = _zone_ring(z)
+        lo = zmin if z.floor is None else max(zmin, z.floor)
+        hi = zmax if z.ceiling is None else min(zmax, z.ceiling)
+        if hi <= lo:
+            continue
+        nxt = np.roll(ring, -1, axis=0)
+        walls = [[(*a, lo), (*b, lo), (*b, hi), (*a, hi)] for a, b in zip(ring, nxt, strict=True)]
+        ax.add_collection3d(Poly3DCollection(walls, facecolor=_ZONE_FACE, edgecolor="none",
+                                             zorder=3, gid="zone"))
+        closed = np.vstack([ring, ring[:1]])
+        for zz in (lo, hi):
+            ax.plot(closed[:, 0], closed[:, 1], np.full(len(closed), zz), color=_ZONE_EDGE,
+                    lw=1.0, zorder=3, gid="zone outline")
+
+
+def _draw_zones(ax: Axes, zones: Sequence) -> list:
+    """No-fly zones on a plan view: hatched red outlines; returns a legend handle."""
+    from matplotlib.patches import Circle, Polygon
+
+    for z in zones:
+        style = {"facecolor": _ZONE_FACE, "edgecolor": _ZONE_EDGE, "lw": 1.4, "hatch": "//",
+                 "zorder": 3}
         if hasattr(z, "radius"):
             ax.add_patch(Circle(z.centre, z.radius, **style))
         else:
             ax.add_patch(Polygon(np.asarray(z.vertices), closed=True, **style))
-    if not zones:
-        return []
-    return [Patch(facecolor=(0.85, 0.1, 0.1, 0.18), edgecolor="#b00000", hatch="//",
-                  label=f"no-fly zone{'s' if len(zones) > 1 else ''} ({len(zones)})")]
+    return _zone_patch(zones)
 
 
 def plot_path_3d(
@@ -230,6 +269,7 @@ def plot_path_3d(
     units: str = "",
     crop: bool = False,
     stations: Sequence = (),
+    zones: Sequence = (),
 ) -> Figure:
     """Shaded terrain surface with one or more paths in 3-D (paper figs. 9-10).
 
@@ -253,6 +293,9 @@ def plot_path_3d(
       stations: ground stations (:mod:`jaxpath.stations`): each drawn as its mast (gid
         ``"station mast"``), from the ground to the antenna, topped by the plan view's
         marker (gid ``"station"``) and its name, if any.
+      zones: no-fly zones (:mod:`jaxpath.zones`): translucent red walls (gid ``"zone"``)
+        from each zone's floor to its ceiling, within the view's heights, outlined at both
+        ends (gid ``"zone outline"``).
 
     Returns:
       The Figure.
@@ -327,6 +370,7 @@ def plot_path_3d(
     if len(stations):
         handles.append(Line2D([], [], **_STATION_STYLE,
                               label=f"ground station{'s' * (len(stations) > 1)} (antenna)"))
+    handles += _zone_patch(zones)
     if handles:
         if own_figure:  # below the axes, outside the plot
             fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8,
@@ -337,6 +381,7 @@ def plot_path_3d(
     zmax = max([float(h.max())] + [float(p[:, 2].max()) for p in paths]
                + [float(v) for v in masts[:, 3]])
     zmin = float(h.min())
+    _draw_zones_3d(ax, zones, zmin, zmax + 0.05 * (zmax - zmin + 1.0))
     ax.set_xlim(gx[0], gx[-1])
     ax.set_ylim(gy[0], gy[-1])
     ax.set_zlim(zmin, zmax + 0.05 * (zmax - zmin + 1.0))

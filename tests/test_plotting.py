@@ -277,3 +277,30 @@ def test_path_3d_draws_each_station_as_a_mast_to_its_antenna():
     alone = plotting.plot_path_3d(TERRAIN, [], stations=sts[1:])
     assert [ln.get_gid() for ln in alone.axes[0].get_lines()] == ["station mast", "station"]
     assert [t.get_text() for t in alone.legends[0].get_texts()] == ["ground station (antenna)"]
+
+
+def test_path_3d_draws_the_zones_from_floor_to_ceiling():
+    from jaxpath.zones import Cylinder, Prism
+
+    cyl = Cylinder(centre=(16.0, 16.0), radius=5.0, ceiling=52.0)
+    prism = Prism(vertices=[(2.0, 20.0), (8.0, 20.0), (8.0, 26.0), (2.0, 26.0)], floor=30.0)
+    path = np.array([[2.0, 2.0, 50.0], [10.0, 10.0, 55.0], [24.0, 12.0, 55.0],
+                     [30.0, 30.0, 50.0]])
+    fig = plotting.plot_path_3d(TERRAIN, [path], zones=[cyl, prism])
+    ax = fig.axes[0]
+    assert len([c for c in ax.collections if c.get_gid() == "zone"]) == 2
+    rings = [np.column_stack([np.asarray(v, np.float64) for v in ln.get_data_3d()])
+             for ln in ax.get_lines() if ln.get_gid() == "zone outline"]
+    assert len(rings) == 4  # each zone's bottom and top
+    zlo, zhi = ax.get_zlim()
+    assert zlo < 30.0 and 52.0 < zhi  # the floor and the ceiling inside the view
+    # The cylinder: its circle, from the view's floor (no floor given) to its ceiling.
+    for ring, z in zip(rings[:2], (zlo, 52.0), strict=True):
+        np.testing.assert_allclose(np.hypot(ring[:, 0] - 16.0, ring[:, 1] - 16.0), 5.0)
+        np.testing.assert_allclose(ring[:, 2], z, rtol=1e-6)
+    # The prism: its corners, from its floor to the view's top (no ceiling given).
+    for ring, z in zip(rings[2:], (30.0, zhi), strict=True):
+        assert {tuple(p) for p in ring[:, :2]} == {(2.0, 20.0), (8.0, 20.0), (8.0, 26.0),
+                                                   (2.0, 26.0)}
+        np.testing.assert_allclose(ring[:, 2], z, rtol=1e-6)
+    assert "no-fly zones (2)" in [t.get_text() for t in fig.legends[0].get_texts()]
