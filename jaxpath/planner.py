@@ -606,10 +606,11 @@ def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarra
 def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_sat, n_dense,
                  cert):
     """Polish each run's best path (:func:`jaxpath.polish.polish`, kept out of the no-fly
-    zones of the constraint terms) and check the polished paths as the GA's: certificate,
-    dense re-check and every term at the GA's samples.
+    zones and within the flight limits of the constraint terms) and check the polished
+    paths as the GA's: certificate, dense re-check and every term at the GA's samples.
     Returns ``(safe (B,), points, counts, dense raw, dense satisfied, certificate, raw,
     satisfied, scaled, cost)`` of the polished paths."""
+    from jaxpath.costs.limits import Climb, TurnRadius
     from jaxpath.costs.zones import NoFly
 
     cs, gs, terrain = inputs.cost_settings, inputs.ga_settings, inputs.terrain
@@ -619,9 +620,10 @@ def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_s
     z_limits = (float(np.max(np.asarray(lo)[..., 2])), float(np.min(np.asarray(hi)[..., 2])))
     zones = tuple((t.zones, float(t.buffer)) for t in cs.terms()
                   if t.constraint and isinstance(t, NoFly))  # kept out of, as the GA's
+    limits = tuple(t for t in cs.terms() if t.constraint and isinstance(t, (TurnRadius, Climb)))
     q, m = polish.polish(terrain, points, counts, d_min=cs.d_min, d_max=cs.d_max,
                          steps=gs.polish_steps, neighbourhood=cs.neighbourhood,
-                         z_limits=z_limits, zones=zones)
+                         z_limits=z_limits, zones=zones, limits=limits)
     q_cert = certify(terrain, q, m, d_min=cs.d_min, d_max=cs.d_max, samples=cert.samples,
                      terms=cs.terms())
     q_raw, q_sat, _ = dense_check(terrain, q, m, cs, samples=n_dense)

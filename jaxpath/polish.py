@@ -16,7 +16,13 @@ z_s - h(x_s, y_s)`` over the bilinear terrain, ``length`` the sum of the sample 
 which the dense re-check applies: ``fade`` weighs each grid point by how far inside that
 neighbourhood it lies, so the objective does not jump as points come into view. With
 ``zones`` (a no-fly term's zones and buffer), the sum also holds ``(depth_s / band)**2``, each
-sample's depth in the zones grown by ``buffer + margin``. The source
+sample's depth in the zones grown by ``buffer + margin``. With ``limits`` (the flight limits
+:class:`~jaxpath.costs.limits.TurnRadius` and :class:`~jaxpath.costs.limits.Climb`), it also
+holds, on L curve samples of their own (:func:`limit_sample_count`), ``(max(0, kappa_l r (1 +
+m) - 1))**2`` for a turn radius ``r`` and ``(max(0, |gamma_l| - (1 - m) a) / a)**2`` for a
+climb or descent limit ``a``, times ``weight * ds_L`` (``kappa`` and ``gamma`` from
+:func:`jaxpath.costs.limits.curvature` and :func:`~jaxpath.costs.limits.flight_path_angle`,
+``m`` = :data:`LIMIT_MARGIN`). The source
 and the destination (rows 0 and ``counts - 1``) stay where they are, padding rows are
 untouched, x and y stay over the terrain. All B paths run as one compiled program (their
 objectives are independent, so one Adam over their sum is B separate Adams), the steps as
@@ -25,9 +31,10 @@ traced.
 
 It returns, per path, the shortest iterate whose samples all lie inside the band narrowed
 by half the margin, ``[d_min + margin / 2, d_max - margin / 2]``, keep ``buffer`` from the
-zones, and as far from the grid
-points the dense re-check's f21 sees from anywhere between two samples (the input when no
-iterate is): a polished path is never longer than a sample-feasible input. Samples
+zones, meet the flight limits narrowed by half their margin at the L samples, and keep as
+far from the grid points the dense re-check's f21 sees from anywhere between two samples
+(the input when no iterate is): a polished path is never longer than a sample-feasible
+input. Samples
 are not the curve: **the caller keeps a polished path only where it is certified**
 (:func:`jaxpath.certify.certify`, with the cost's terms) **and passes the dense re-check**
 (:func:`jaxpath.dense_check`: the f21 between the samples and the turning, resolution, limit
@@ -58,12 +65,13 @@ import optax
 
 from jaxpath import spline
 from jaxpath.backend import jit
+from jaxpath.costs.limits import Climb, TurnRadius, curvature, flight_path_angle
 from jaxpath.costs.zones import depth
 from jaxpath.terrain import Terrain, grid_coords, height_at
 from jaxpath.zones import ZoneArrays
 
-__all__ = ["LR_CELLS", "MARGIN_BAND", "SAMPLES_PER_CELL", "WEIGHT",
-           "curve_length", "polish", "polish_samples"]
+__all__ = ["LIMIT_MARGIN", "LR_CELLS", "MARGIN_BAND", "SAMPLES_PER_CELL", "WEIGHT",
+           "curve_length", "limit_sample_count", "polish", "polish_samples"]
 
 SAMPLES_PER_CELL = 4
 """Default curve samples per grid cell of the longest control polygon (it bounds the
@@ -82,6 +90,14 @@ MARGIN_BAND = 0.1
 certificate's default tolerance, so that the accepted iterates (at least half the margin
 inside) keep the certificate's bound from the band (with a twentieth, polished paths on
 Jacksboro ended 3 m inside it and failed the certificate)."""
+LIMIT_MARGIN = 0.1
+"""The flight limits' margin, a share of each limit: the penalty aims at a turn radius of
+``(1 + LIMIT_MARGIN) r`` and angles within ``(1 - LIMIT_MARGIN) a``; an iterate counts where
+its L samples keep half of it (the dense re-check, at more samples, sees the curve between
+them)."""
+LIMIT_SAMPLES_PER_SPAN, LIMIT_QUANTUM = 8, 64
+"""The default limit sample count: :data:`LIMIT_SAMPLES_PER_SPAN` per B-spline span of the
+capacity (``max_points - 3``), rounded up to a multiple of :data:`LIMIT_QUANTUM`."""
 FADE = (-0.25, 0.25)
 """The penalty weighs a grid point 1 up to ``neighbourhood + 1/2 + FADE[0]`` cells
 (Chebyshev) from a sample, falling linearly to 0 at ``neighbourhood + 1/2 + FADE[1]``."""
@@ -221,13 +237,16 @@ def _extent(terrain: Terrain, batched: bool) -> tuple[jax.Array, jax.Array]:
     return lo[:, None, :], hi[:, None, :]
 
 
-@functools.partial(jit, static_argnames=("steps", "neighbourhood", "batched"))
+@functools.partial(jit, static_argnames=("steps", "neighbourhood", "batched",
+                                                "limit_samples"))
 def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learning_rate,
-            weight, z_limits, zones, zone_buffers, *, steps: int, neighbourhood: int,
-            batched: bool):
+            weight, z_limits, zones, zone_buffers, radii, climbs, *, steps: int,
+            neighbourhood: int, batched: bool, limit_samples: int):
     """The compiled polish of :func:`polish` (validated inputs; ``table`` the padded bases
     ``(K, M, S)``, ``reach`` ``(B,)`` half the sample spacing in cells, ``z_limits`` ``(2,)``,
-    ``zones`` a tuple of :class:`~jaxpath.zones.ZoneArrays` with ``zone_buffers`` ``(Z,)``)."""
+    ``zones`` a tuple of :class:`~jaxpath.zones.ZoneArrays` with ``zone_buffers`` ``(Z,)``,
+    ``radii`` ``(R,)`` minimum turn radii, ``climbs`` ``(C, 2)`` (climb, descent) limits in
+    radians, on ``limit_samples`` samples)."""
     b, m, _ = points.shape
     samples = table.shape[-1]
     basis = table[counts - (spline.DEGREE + 1)]  # (B, M, S)
@@ -248,11 +267,16 @@ def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learnin
         square = (jnp.sum(jnp.square(v / band), axis=-1)
                   + jnp.sum(fade * jnp.square(u / band), axis=(-3, -2, -1)))
         clear = jnp.ones(g.shape, bool)
+        limit = 0.0
+        if radii.shape[0] or climbs.shape[0]:  # on their own L samples
+            excess, over = _limit_excess(p, counts, radii, climbs, limit_samples)
+            limit = jax.lax.stop_gradient(length) / (limit_samples - 1) * excess
+            clear = clear & ~over[:, None]
         for k, zs in enumerate(zones):  # each zone set grown by its buffer and the margin
             square = square + jnp.sum(jnp.square(
                 depth(zs, c[0], c[1], c[2], zone_buffers[k] + margin) / band), axis=-1)
             clear = clear & (depth(zs, c[0], c[1], c[2], zone_buffers[k]) <= 0.0)
-        penalty = weight * ds * square
+        penalty = weight * (ds * square + limit)
         near = jnp.min(jnp.where(seen, dist, jnp.inf), axis=(-2, -1))
         low = jnp.minimum(g, near)
         inside = jnp.all((low >= d_min + 0.5 * margin) & (g <= d_max - 0.5 * margin) & clear,
@@ -286,11 +310,77 @@ def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learnin
     return best
 
 
+def _limit_angles(p: jax.Array, counts: jax.Array, samples: int):
+    """``(kappa, gamma)`` ``(B, L)``: :func:`~jaxpath.costs.limits.curvature` and
+    :func:`~jaxpath.costs.limits.flight_path_angle` of the padded paths ``p`` at ``samples``
+    samples. Their gradient is not finite where they are not differentiable (``sqrt`` at 0:
+    a straight stretch, ``|c' x c''| = 0``; a stop), where the penalty's hinges ask for none
+    (0 times inf); those entries of the gradient are set to 0."""
+    m = p.shape[1]
+
+    def angles(q):
+        return (curvature(q, counts, spline.DEGREE + 1, m, samples),
+                flight_path_angle(q, counts, spline.DEGREE + 1, m, samples))
+
+    @jax.custom_vjp
+    def f(q):
+        return angles(q)
+
+    def fwd(q):
+        return jax.vjp(angles, q)
+
+    def bwd(vjp, ct):
+        ct = jax.tree.map(lambda c: jnp.where(jnp.isfinite(c), c, 0.0), ct)
+        (dq,) = vjp(ct)
+        return (jnp.where(jnp.isfinite(dq), dq, 0.0),)
+
+    f.defvjp(fwd, bwd)
+    return f(p)
+
+
+def _limit_excess(p: jax.Array, counts: jax.Array, radii: jax.Array, climbs: jax.Array,
+                  samples: int) -> tuple[jax.Array, jax.Array]:
+    """``(sum of the squared excesses (B,), over (B,) bool)`` of the flight limits (see the
+    module docstring): the penalty aims :data:`LIMIT_MARGIN` inside them, ``over`` marks a
+    path whose samples break them narrowed by half of it."""
+    kappa, gamma = _limit_angles(p, counts, samples)  # (B, L)
+    excess = jnp.zeros(p.shape[0], jnp.float32)
+    over = jnp.zeros(p.shape[0], bool)
+    if radii.shape[0]:  # kappa r <= 1 / (1 + m): a radius (1 + m) r; capped (a stop: inf)
+        k = jnp.minimum(kappa[:, None, :] * radii[None, :, None], TURN_CAP)  # (B, R, L)
+        excess += jnp.sum(jnp.square(jnp.maximum(0.0, k * (1 + LIMIT_MARGIN) - 1.0)),
+                          axis=(1, 2))
+        over |= jnp.any(k * (1 + 0.5 * LIMIT_MARGIN) > 1.0, axis=(1, 2))
+    if climbs.shape[0]:  # -(1 - m) descent <= gamma <= (1 - m) climb
+        up, down = climbs[None, :, 0, None], climbs[None, :, 1, None]  # (1, C, 1)
+        g = gamma[:, None, :]
+        excess += jnp.sum(jnp.square(jnp.maximum(0.0, g - (1 - LIMIT_MARGIN) * up) / up)
+                          + jnp.square(jnp.maximum(0.0, -g - (1 - LIMIT_MARGIN) * down) / down),
+                          axis=(1, 2))
+        half = 1 - 0.5 * LIMIT_MARGIN
+        over |= jnp.any((g > half * up) | (-g > half * down), axis=(1, 2))
+    return excess, over
+
+
+TURN_CAP = 10.0
+"""``kappa * r`` is capped here in the penalty (as :class:`~jaxpath.costs.limits.TurnRadius`'s
+``cap``): a stop's infinite curvature gives a finite penalty and no gradient."""
+
+
+def limit_sample_count(max_points: int) -> int:
+    """Default flight-limit sample count of paths of capacity ``max_points``: 8 a span,
+    a multiple of 64 (see :data:`LIMIT_SAMPLES_PER_SPAN`)."""
+    need = LIMIT_SAMPLES_PER_SPAN * (max_points - spline.DEGREE) + 1
+    return int(math.ceil(need / LIMIT_QUANTUM) * LIMIT_QUANTUM)
+
+
 def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, steps: int = 200,
            learning_rate: float | None = None, samples: int | None = None,
            margin: float | None = None, weight: float | None = None, neighbourhood: int = 1,
            z_limits: tuple[float, float] | None = None,
-           zones: Sequence[tuple[ZoneArrays, float]] = ()) -> tuple[np.ndarray, np.ndarray]:
+           zones: Sequence[tuple[ZoneArrays, float]] = (),
+           limits: Sequence[TurnRadius | Climb] = (),
+           limit_samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Shorten B padded paths inside the band ``[d_min, d_max]`` (see the module docstring).
 
     Args:
@@ -319,6 +409,14 @@ def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, step
         band, and an iterate counts only where every sample keeps ``buffer`` from them (the
         GA's constraint; the certificate then checks the whole curve). Traced: other zones of
         the same capacities compile nothing. Default none.
+      limits: :class:`~jaxpath.costs.limits.TurnRadius` and
+        :class:`~jaxpath.costs.limits.Climb` terms (their numbers; the weights are not
+        used): the penalty adds their squared excess over the limits narrowed by
+        :data:`LIMIT_MARGIN`, and an iterate counts only where its samples keep them
+        narrowed by half of it. Traced: other radii and angles compile nothing. Default
+        none.
+      limit_samples: curve samples the limits are measured at (static; default
+        :func:`limit_sample_count`: 8 a span of ``max_points``, a multiple of 64), >= 8.
 
     Returns:
       ``(points (B, max_points, 3) float32, counts (B,) int32)``: per path the shortest
@@ -344,6 +442,9 @@ def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, step
                          f"{np.shape(terrain.heights)[-2:]}")
     z_lim = _check_z_limits(z_limits)
     zone_sets, zone_buffers = _check_zones(zones)
+    radii, climbs = _check_limits(limits)
+    n_limit = (limit_sample_count(pts.shape[1]) if limit_samples is None
+               else _integer("limit_samples", limit_samples, 8))
     samples = (polish_samples(terrain, pts, cnt) if samples is None
                else _integer("samples", samples, 16))
     reach = _reach(terrain, pts, cnt, samples)
@@ -351,8 +452,9 @@ def polish(terrain: Terrain, points, counts, *, d_min: float, d_max: float, step
     numbers = (np.float32(v) for v in (d_min, d_max, margin, lr, weight))
     out = _polish(terrain, jnp.asarray(pts), jnp.asarray(cnt), jnp.asarray(table),
                   jnp.asarray(reach), *numbers, jnp.asarray(z_lim), zone_sets,
-                  jnp.asarray(zone_buffers), steps=steps,
-                  neighbourhood=neighbourhood, batched=batched)
+                  jnp.asarray(zone_buffers), jnp.asarray(radii), jnp.asarray(climbs),
+                  steps=steps, neighbourhood=neighbourhood, batched=batched,
+                  limit_samples=n_limit)
     return np.asarray(out), cnt.copy()
 
 
@@ -384,6 +486,26 @@ def _check_zones(zones) -> tuple[tuple[ZoneArrays, ...], np.ndarray]:
         sets.append(pair[0])
         buffers.append(buffer)
     return tuple(sets), np.asarray(buffers, np.float32)
+
+
+def _check_limits(limits) -> tuple[np.ndarray, np.ndarray]:
+    """``(radii (R,), climbs (C, 2))`` float32 of the flight-limit terms: each
+    :class:`~jaxpath.costs.limits.TurnRadius`'s ``min_radius``, each
+    :class:`~jaxpath.costs.limits.Climb`'s (climb, descent) in radians."""
+    radii, climbs = [], []
+    for i, t in enumerate(limits):
+        if isinstance(t, TurnRadius):
+            t.check()
+            radii.append(float(t.min_radius))
+        elif isinstance(t, Climb):
+            t.check()
+            down = t.max_climb_deg if t.max_descent_deg is None else t.max_descent_deg
+            climbs.append((math.radians(float(t.max_climb_deg)), math.radians(float(down))))
+        else:
+            raise ValueError(f"limits[{i}]={t!r} must be a TurnRadius or a Climb "
+                             "(jaxpath.costs.limits)")
+    return (np.asarray(radii, np.float32).reshape(-1),
+            np.asarray(climbs, np.float32).reshape(-1, 2))
 
 
 def _check_z_limits(z_limits) -> np.ndarray:

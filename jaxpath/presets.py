@@ -464,7 +464,9 @@ def detour_route(a, b, discs, *, side: float = 1.0, samples: int = 2048) -> np.n
     for _ in range(3 if len(discs) > 1 else 1):
         for cx, cy, r in discs:
             q = p - (cx, cy)
-            inside = np.hypot(q[:, 0], q[:, 1]) < r
+            # Strictly inside: a point an earlier round put on this circle (within rounding)
+            # is not a run of its own, whose arc could go round the other way.
+            inside = np.hypot(q[:, 0], q[:, 1]) < r * (1.0 - 1e-9)
             inside[0] = inside[-1] = False  # the endpoints stay
             edges = np.flatnonzero(np.diff(inside.astype(np.int8)))
             for i, j in zip(edges[::2] + 1, edges[1::2] + 1, strict=True):  # runs [i, j)

@@ -177,6 +177,8 @@ def test_new_numbers_compile_nothing(planned):
     ({"samples": 3}, "samples=3"),
     ({"samples": 32}, "samples=32 are too few for these paths: at least"),
     ({"neighbourhood": -1}, "neighbourhood=-1"),
+    ({"limits": [0.5]}, "limits\\[0\\]=0.5 must be a TurnRadius or a Climb"),
+    ({"limit_samples": 4}, "limit_samples=4"),
     ({"z_limits": (40.0, 10.0)}, "z_limits=\\(40.0, 10.0\\) must be \\(z_floor, z_ceiling\\)"),
     ({"z_limits": (0.0, "high")}, "z_limits\\[1\\]='high'"),
     ({"counts": np.array([6, 11, 6, 6])}, "counts\\[1\\]=11"),
@@ -199,3 +201,126 @@ def test_a_batch_of_terrains_needs_one_per_path():
     two = stack([FLAT, BUMP])
     with pytest.raises(ValueError, match="a batch of 2 terrains needs as many paths, got 4"):
         polish(two, pts, counts, d_min=D_MIN, d_max=D_MAX)
+
+
+# ------------------------------------------------------------------ zones and flight limits
+
+
+def arcs(spec: tuple[tuple[int, float], ...], z: float = 15.0) -> tuple[np.ndarray, np.ndarray]:
+    """Level arcs from SRC to DST bulging to ``y`` (``(count, y)`` each), padded to CAP."""
+    pts = np.tile(np.asarray(DST, np.float32), (len(spec), CAP, 1))
+    for i, (n, y) in enumerate(spec):
+        k = np.linspace(0.0, 1.0, n)
+        pts[i, :n] = np.column_stack([SRC[0] + k * (DST[0] - SRC[0]),
+                                      SRC[1] + (y - SRC[1]) * np.sin(np.pi * k), np.full(n, z)])
+        pts[i, 0], pts[i, n - 1] = SRC, DST
+    return pts, np.array([n for n, _ in spec], np.int32)
+
+
+def dense_curves(points: np.ndarray, counts: np.ndarray, samples: int = 20_001):
+    """Per path ``(curve (samples, 3), c' , c'')`` of scipy's B-spline on the clamped uniform
+    knots (no jaxpath code)."""
+    out = []
+    for p, n in zip(points, counts, strict=True):
+        t = np.r_[np.zeros(4), np.arange(1, n - 3) / (n - 3), np.ones(4)]
+        f, u = BSpline(t, p[:n].astype(np.float64), 3), np.linspace(0.0, 1.0, samples)
+        out.append((f(u), f.derivative(1)(u), f.derivative(2)(u)))
+    return out
+
+
+def chord_length(curve: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
+
+
+def around_disc(a, b, centre, r: float) -> float:
+    """The shortest plan path from ``a`` to ``b`` (``b`` the mirror image of ``a`` through
+    the disc's centre, both outside it) that keeps out of the disc: two tangents and an arc."""
+    d = float(np.hypot(*np.subtract(a, centre)))
+    return 2.0 * np.sqrt(d * d - r * r) + r * (np.pi - 2.0 * np.arccos(r / d))
+
+
+ZONE_R, ZONE_BUFFER = 6.0, 1.0
+ZONE_PATHS = ((8, 36.0), (9, 12.0), (7, 38.0), (10, 10.0))  # round the north and the south
+
+
+def test_a_polished_path_keeps_out_of_the_zones_and_gets_shorter():
+    from jaxpath.zones import Cylinder, pack
+
+    pts, counts = arcs(ZONE_PATHS)
+    zones = [(pack([Cylinder((24.0, 24.0), ZONE_R)]), ZONE_BUFFER)]  # on the straight line
+    q, m = polish(FLAT, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES, zones=zones)
+    margin = 0.1 * (D_MAX - D_MIN)  # the polish's default margin
+    for before, after in zip(dense_curves(pts, counts), dense_curves(q, m), strict=True):
+        c = after[0]
+        gap = np.hypot(c[:, 0] - 24.0, c[:, 1] - 24.0).min() - ZONE_R
+        assert gap >= ZONE_BUFFER, gap  # the GA's buffer kept over the whole curve
+        length = chord_length(c)
+        assert length < chord_length(before[0])
+        # No shorter than round the disc grown by the buffer; near that round the disc
+        # grown by the buffer and the margin, where the penalty starts (44.61).
+        low = around_disc(SRC[:2], DST[:2], (24.0, 24.0), ZONE_R + ZONE_BUFFER)
+        high = around_disc(SRC[:2], DST[:2], (24.0, 24.0), ZONE_R + ZONE_BUFFER + margin)
+        assert low <= length <= 1.01 * high, (low, length, high)
+        g = c[:, 2]  # flat ground: the height is the clearance
+        assert g.min() >= D_MIN and g.max() <= D_MAX
+    # Other zones of the same count: positions, radii and buffers compile nothing.
+    with count_compiles() as compiled:
+        q2, m2 = polish(FLAT, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES,
+                        zones=[(pack([Cylinder((20.0, 26.0), 4.0)]), 0.5)])
+    assert compiled == []
+    for c, _, _ in dense_curves(q2, m2):
+        assert np.hypot(c[:, 0] - 20.0, c[:, 1] - 26.0).min() >= 4.5
+
+
+def test_a_polish_with_a_climb_limit_keeps_the_climb_angle_within_it():
+    from jaxpath.costs.limits import Climb
+
+    # Level arcs north of the bump: within any limit, 8-18% longer than the polish's.
+    pts, counts = arcs(((8, 40.0), (9, 42.0), (7, 38.0), (10, 41.0)))
+
+    def steepest(points, cnt):  # degrees, from scipy's derivatives
+        return np.array([np.degrees(np.arctan2(np.abs(d1[:, 2]), np.hypot(d1[:, 0], d1[:, 1]))
+                                    ).max() for _, d1, _ in dense_curves(points, cnt)])
+
+    free, fm = polish(BUMP, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES)
+    limit = 5.0
+    assert (steepest(free, fm) > limit + 2).all()  # unlimited, it climbs the bump's flank
+    q, m = polish(BUMP, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES,
+                  limits=[Climb(max_climb_deg=limit)])
+    assert (steepest(q, m) <= limit).all(), steepest(q, m)
+    assert (curve_length(q, m) < 0.95 * curve_length(pts, counts)).all()
+    assert (curve_length(q, m) >= 0.999 * curve_length(free, fm)).all()  # the limit costs
+    g = dense_clearance(BUMP_HEIGHTS, q, m)
+    assert (g >= D_MIN).all() and (g <= D_MAX).all()
+    with count_compiles() as compiled:  # another angle compiles nothing
+        q2, m2 = polish(BUMP, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES,
+                        limits=[Climb(max_climb_deg=3.0, max_descent_deg=4.0)])
+    assert compiled == []
+    for _, d1, _ in dense_curves(q2, m2):
+        gamma = np.degrees(np.arctan2(d1[:, 2], np.hypot(d1[:, 0], d1[:, 1])))
+        assert gamma.max() <= 3.0 and gamma.min() >= -4.0
+
+
+def test_a_polish_with_a_turn_radius_keeps_the_curvature_within_it():
+    from jaxpath.costs.limits import TurnRadius
+    from jaxpath.zones import Cylinder, pack
+
+    pts, counts = arcs(((8, 40.0), (9, 8.0), (10, 41.0), (10, 7.0)))
+    zones = [(pack([Cylinder((24.0, 24.0), ZONE_R)]), ZONE_BUFFER)]
+
+    def tightest(points, cnt):  # the smallest radius 1 / kappa, from scipy's derivatives
+        return np.array([(np.linalg.norm(d1, axis=1) ** 3
+                          / np.linalg.norm(np.cross(d1, d2), axis=1)).min()
+                         for _, d1, d2 in dense_curves(points, cnt)])
+
+    radius = 9.0  # the inputs' radii are 9.8..10.6 at their apex
+    assert (tightest(pts, counts) >= radius).all()  # the inputs keep it
+    free, fm = polish(FLAT, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES,
+                      zones=zones)
+    assert (tightest(free, fm) < radius).all()  # unlimited, it hugs the zone
+    q, m = polish(FLAT, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES, zones=zones,
+                  limits=[TurnRadius(min_radius=radius)])
+    assert (tightest(q, m) >= radius).all(), tightest(q, m)
+    assert (curve_length(q, m) < curve_length(pts, counts)).all()
+    for c, _, _ in dense_curves(q, m):
+        assert np.hypot(c[:, 0] - 24.0, c[:, 1] - 24.0).min() >= ZONE_R + ZONE_BUFFER

@@ -183,3 +183,30 @@ def test_detour_route_follows_the_circle_on_the_side_asked():
                              samples=1001)
     assert r[:, 1].max() <= 1e-9  # below the centre only
     np.testing.assert_allclose(r[500], [5.0, -1.5])
+
+
+def test_detour_route_round_staggered_discs_is_a_continuous_path_outside_them():
+    # Six radius-390 discs 300 m either side of a 11.2 km line, in turn (the peer scenario
+    # of scripts/missions.py): each side's route passes the near discs on the near side and
+    # the far ones round their far side, one continuous path (no jump across a disc).
+    a, b = np.array([3005.0, 3727.0]), np.array([11059.0, 11495.0])
+    along = (b - a) / np.linalg.norm(b - a)
+    left = np.array([-along[1], along[0]])
+    centres = [a + f * (b - a) + left * (300.0 if k % 2 else -300.0)
+               for k, f in enumerate(np.linspace(0.2, 0.8, 6))]
+    discs = np.array([(*c, 390.0) for c in centres])
+    for side in (1.0, -1.0, 0.0):
+        r = presets.detour_route(a, b, discs, side=side)
+        step = np.linalg.norm(np.diff(r, axis=0), axis=1)
+        # Each step at most the arc of the longest run (the line inside a disc, about 500 m
+        # of 5.5 m steps, over at most a whole circle): a loose bound, far below a jump.
+        assert step.max() <= 2 * np.pi * 390.0 / 80, step.max()
+        sagitta = step.max() ** 2 / (8 * 390.0)  # how far a chord of the circle cuts in
+        for c in centres:  # every segment outside every disc (plain NumPy distances)
+            w, e = r[:-1] - c, np.diff(r, axis=0)
+            t = np.clip(-(w * e).sum(1) / np.maximum((e * e).sum(1), 1e-12), 0.0, 1.0)
+            assert np.hypot(*(w + t[:, None] * e).T).min() >= 390.0 - sagitta - 1e-6
+        for c in centres:  # round the pole on the side asked (0: where the line passes)
+            own = -np.sign((c - a) @ left) if side == 0 else side
+            assert np.hypot(*(r - (c + own * 390.0 * left)).T).min() <= 25.0
+            assert np.hypot(*(r - (c - own * 390.0 * left)).T).min() >= 150.0
