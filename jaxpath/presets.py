@@ -313,10 +313,12 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
     - ``margin``: a tenth of the band's width when ``cs`` has a margin (the safe mode), so
       that it means the same on 1 m and 100 m cells; 0 stays 0 (the paper's mode).
 
-    Measured on Jacksboro (a 12.6 km mission, band 30..150 m, 8 seeds, 1000 generations):
-    with 200 samples, 40 points and the :func:`terrain_following` seed, 6 of 8 runs
-    certified; with the paper's 100 and 16 and no seed, none. The command line applies
-    it on terrain files (the paper's generated terrains keep their setups). Fields named in
+    Measured with the :func:`terrain_following` seeds and ``jaxpath plan``'s defaults (8
+    runs, 1000 generations; ``python scripts/missions.py --zones --seeds 8``: three
+    Jacksboro missions of 12.6, 22 and 14.5 km, band 30..150 m, two 600 m no-fly cylinders
+    on each line): 8, 8 and 8 of 8 runs certified; with the paper's 100 samples and 16
+    points and no seed, 0 of 8 on each (without the zones). The command line applies it on
+    terrain files (the paper's generated terrains keep their setups). Fields named in
     ``fixed`` (those the user set) are kept.
 
     Example:

@@ -12,7 +12,8 @@ reads its ``result.json``. ``--zones`` puts two no-fly cylinders (600 m radius) 
 straight line. ``--reference`` adds the lattice search with string pulling of
 ``tests/shortest.py`` (the band and the clearance term's grid-point distance, no zones;
 about a minute a mission). Prints one line per mission: safe runs, wall time, the best
-safe path's length and its excess over the straight line and the reference.
+safe path's length and its excess over the straight line and the reference, and what the
+runs that are not safe fail (each dense-checked constraint and the certificate).
 
 ``--peer``: the scenario of a published planner (a spherical-vector PSO, 2021): a DEM of
 about 1000 x 1000 cells (here Jacksboro resampled bilinearly to 860 x 1008 cells of 30 x 37
@@ -72,6 +73,24 @@ def reference(terrain, georef, src, dst, altitude: float, band) -> float:
     return shortest(np.asarray(terrain.heights, np.float64),
                     tuple(np.asarray(terrain.spacing, np.float64)), (0.0, 0.0), *pts,
                     d_min=band[0], d_max=band[1], neighbourhood=1, stride=4).length
+
+
+def failures(runs: list[dict]) -> str:
+    """What the runs that are not safe fail, counted: each constraint of the dense re-check,
+    and the certificate (``band``: the clearance bound; ``other``: a term's own check, such as
+    the zones' exact chords); empty when every run is safe."""
+    count: dict[str, int] = {}
+    for r in runs:
+        if r["safe"]:
+            continue
+        bad = [k for k, ok in r["dense_satisfied"].items() if not ok]
+        if not r["clearance"]["in_band"]:
+            bad.append("certificate: band")
+        if not r["clearance"].get("other_constraints_certified", True):
+            bad.append("certificate: other")
+        for k in bad or ["?"]:
+            count[k] = count.get(k, 0) + 1
+    return ", ".join(f"{k} {n}" for k, n in count.items())
 
 
 def peer_dem(folder: Path) -> Path:
@@ -137,7 +156,9 @@ def peer(seeds: int) -> None:
             f"cold ({wall / seeds:.1f} s a run), straight {straight / 1000:.2f} km")
     if safe:
         best = min(r["dense_terms"]["length"] for r in safe)
-        line += f", best safe {best / 1000:.2f} km"
+        line += f", best safe {best / 1000:.2f} km ({100 * (best / straight - 1):+.1f}%)"
+    if len(safe) < len(meta["runs"]):
+        line += f"; the others fail: {failures(meta['runs'])}"
     print(line)
 
 
@@ -194,6 +215,8 @@ def main() -> None:
             if args.reference:
                 ref = reference(terrain, georef, src, dst, alt, args.band)
                 line += f", reference {ref / 1000:.2f} km (best {100 * (best / ref - 1):+.1f}%)"
+        if len(safe) < len(runs):
+            line += f"; the others fail: {failures(runs)}"
         print(line, flush=True)
 
 
