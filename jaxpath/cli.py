@@ -765,7 +765,8 @@ def read_config(path: str | Path, fields: list[_Field]) -> dict[str, dict[str, A
     except (OSError, UnicodeDecodeError) as e:
         raise CLIError(f"{p}: cannot read the config file: {e}") from None
     by_section: dict[str, dict[str, Callable]] = {
-        "plan": {o.name: o.parse for o in _plan_options()},
+        "plan": {o.name: _each(o.parse) if o.kwargs.get("action") == "append" else o.parse
+                 for o in _plan_options()},
         "cost": {f.name: f.parse for f in fields if f.section == "cost"},
         "ga": {f.name: f.parse for f in fields if f.section == "ga"},
     }
@@ -788,6 +789,18 @@ def read_config(path: str | Path, fields: list[_Field]) -> dict[str, dict[str, A
             except (ValueError, TypeError) as e:
                 raise CLIError(f"{p}: [{section}] {key} = {value!r}: {e}") from None
     return out
+
+
+def _each(parse: Callable[[Any], Any]) -> Callable[[Any], list]:
+    """The ``[plan]`` parser of a repeatable flag: a list of values, each parsed (one value
+    alone is taken as a list of one)."""
+    def parse_all(v: Any) -> list:
+        one = isinstance(v, str) or (isinstance(v, list) and v
+                                     and not any(isinstance(x, (list, tuple)) for x in v)
+                                     and not all(isinstance(x, str) for x in v))
+        return [parse(x) for x in ([v] if one or not isinstance(v, list) else v)]
+
+    return parse_all
 
 
 def _toml_value(v: Any) -> str:
@@ -830,7 +843,7 @@ def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> Non
                                   "coverage_weight", "min_turn_radius", "max_climb")
             else run)
         kw = {"type": o.parse, **o.kwargs}
-        if kw.get("action") is not None:
+        if kw.get("action") not in (None, "append"):  # a switch takes no value to parse
             kw.pop("type", None)
         group.add_argument(*o.flags, dest=f"plan__{o.name}", help=o.help,
                            default=argparse.SUPPRESS, **kw)
@@ -928,8 +941,9 @@ def build_parser() -> ArgumentParser:
             "its clearance is certified inside the band over the whole curve, "
             "jaxpath.certify); "
             f"{NO_SAFE_PATH} when no run found one (every file is still written, with the "
-            "verdict in result.json and 'NOT SAFE' in the plot titles); 2 for bad "
-            "arguments.\n\n"
+            "verdict in result.json and 'NOT SAFE' in the plot titles); "
+            f"{NOT_EXPORTED} when a safe path was found but --export could not write it; 2 "
+            "for bad arguments.\n\n"
             "Defaults: the paper's terrain 2 (hill 128x128, jaxpath.presets.PAPER_SETUPS; "
             "jaxpath.presets.default_setup) and the settings of --mode (safe by default, "
             "or paper; jaxpath.presets.MODES) with the terrain setup's overrides (n_init "
@@ -971,7 +985,11 @@ def build_parser() -> ArgumentParser:
 
 
 NO_SAFE_PATH = 3
-"""``jaxpath plan``'s exit status when no run's best path passes the dense re-check."""
+"""``jaxpath plan``'s exit status when no run's best path is safe (certified)."""
+
+NOT_EXPORTED = 4
+"""``jaxpath plan``'s exit status when a safe path was found but ``--export`` could not
+write it (the summary says why; the other files are written)."""
 
 
 def _along(v: float, unit: str) -> str:
@@ -1248,6 +1266,17 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
     _check_endpoints_in_band(terrain, source, destination, cs, setup.georef is not None)
     zones = _read_zones(plan, setup, source, destination)
+    if exports and plan["export_altitude"] == "terrain":
+        # Between waypoints the autopilot then follows its terrain data, so the legs' climb
+        # and their altitude above sea level are the ground's, which no check here covers.
+        vertical = [i + 1 for i, z in enumerate(zones)
+                    if z.floor is not None or z.ceiling is not None]
+        if plan["max_climb"] is not None or vertical:
+            why = ("--max-climb" if plan["max_climb"] is not None else
+                   f"no-fly zone {vertical[0]}'s floor or ceiling (metres above mean sea level)")
+            raise CLIError(f"--export-altitude terrain cannot keep {why}: between waypoints "
+                           "the autopilot follows the ground, so the legs climb as the ground "
+                           "does; export with --export-altitude msl")
     zone_buffer = None
     if zones:
         from jaxpath.costs.zones import no_fly
@@ -1437,8 +1466,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     print("\n".join(lines))
     if warning:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
+    if not n_safe:
+        return NO_SAFE_PATH
     exported = not exports or (export_note or "").startswith("exported")
-    return 0 if n_safe and exported else NO_SAFE_PATH
+    return 0 if exported else NOT_EXPORTED
 
 
 def _export(paths: Sequence[str], terrain, georef, curve, cs, deviation: float,
@@ -1464,7 +1495,13 @@ def _export(paths: Sequence[str], terrain, georef, curve, cs, deviation: float,
     alt = v[:, 2] - ground if frame == 10 else v[:, 2]
     lla = np.column_stack([lon, lat, alt])
     circles, polygons = [], []
-    for z in zones:  # the fence is 2-D: a zone's floor and ceiling do not reach the file
+    # A QGroundControl fence has no height: a zone with a floor or a ceiling, which the
+    # path may fly under or over, would be breached by the path itself, so it stays out.
+    vertical = [i + 1 for i, z in enumerate(zones)
+                if z.floor is not None or z.ceiling is not None]
+    for z in zones:
+        if z.floor is not None or z.ceiling is not None:
+            continue
         if isinstance(z, Cylinder):
             lon_c, lat_c = georef.to_lonlat(*z.centre)
             circles.append((float(lon_c), float(lat_c), z.radius))
@@ -1479,10 +1516,18 @@ def _export(paths: Sequence[str], terrain, georef, curve, cs, deviation: float,
                  if Path(p).suffix.lower() == ".plan" else {})
         files.append(Path(export.export(p, lla, frame=frame, home_alt=float(v[0, 2]),
                                         **fence)))
-    ref = "above this DEM's ground" if frame == 10 else "above mean sea level"
+    if frame == 10:  # the autopilot holds a height above its own terrain data
+        legs = (f"heights {alt.min():.4g} to {alt.max():.4g} m above this DEM's ground at the "
+                "waypoints, held above the autopilot's terrain data between them")
+    else:
+        legs = (f"clearance {lo.min():.4g} to {hi.max():.4g} m along the straight legs; "
+                "altitudes in metres above mean sea level")
+    fenced = ""
+    if vertical and any(Path(p).suffix.lower() == ".plan" for p in paths):
+        fenced = (f"; zone{'s' * (len(vertical) > 1)} {', '.join(map(str, vertical))} (with a "
+                  "floor or ceiling) not in the .plan's geofence, which has no height")
     return files, (f"exported {len(v)} waypoints (legs within {deviation:.3g} m of the curve, "
-                   f"clearance {lo.min():.4g} to {hi.max():.4g} m along the legs; altitudes "
-                   f"in metres {ref}): {', '.join(str(p) for p in files)}")
+                   f"{legs}{fenced}): {', '.join(str(p) for p in files)}")
 
 
 def _fields_of(settings) -> dict[str, Any]:

@@ -261,3 +261,64 @@ def test_sweep_arguments_are_checked(tmp_path, capsys):
     assert "--sweep: file not found" in capsys.readouterr().err
     assert cli.main([*base, "--sweep", str(dem), "--footprint", "0"]) == 2
     assert "needs --footprint M > 0" in capsys.readouterr().err
+
+
+def test_the_plan_fence_leaves_out_zones_with_a_floor_or_ceiling(mission, tmp_path):
+    # A QGroundControl fence has no height: a zone the path may fly over stays out of it.
+    from jaxpath.presets import SAFE_COST
+    from jaxpath.terrain import read
+    from jaxpath.zones import Cylinder, Prism
+
+    dem = read(mission["dem"])
+    t, g = dem.terrain, dem.georef
+    x = np.linspace(3.0 * CELL, 29.0 * CELL, 400)
+    y = np.full_like(x, 16.0 * CELL)
+    curve = np.column_stack([x, y, np.asarray(t.height(x, y), np.float64) + 60.0])
+    plain = Cylinder(centre=(16.0 * CELL, 28.0 * CELL), radius=40.0)
+    capped = Prism(vertices=[(5 * CELL, 25 * CELL), (9 * CELL, 25 * CELL),
+                             (9 * CELL, 29 * CELL)], ceiling=500.0)
+    cs = SAFE_COST.replace(d_min=10.0, d_max=150.0)
+    _, note = cli._export([str(tmp_path / "m.plan")], t, g, curve, cs, 20.0, "msl",
+                          [plain, capped])
+    fence = json.loads((tmp_path / "m.plan").read_text())["geoFence"]
+    assert fence["polygons"] == [] and len(fence["circles"]) == 1
+    lon, lat = g.to_lonlat(*plain.centre)
+    assert fence["circles"][0]["circle"]["center"] == pytest.approx([lat, lon], abs=1e-9)
+    assert "zone 2 (with a floor or ceiling) not in the .plan's geofence" in note
+
+
+@pytest.mark.parametrize(("extra", "needle"), [
+    (["--max-climb", 15], "--export-altitude terrain cannot keep --max-climb"),
+    (["--zones", "capped"], "cannot keep no-fly zone 1's floor or ceiling"),
+])
+def test_terrain_relative_export_refuses_what_it_cannot_keep(mission, tmp_path, capsys, extra,
+                                                             needle):
+    capped = tmp_path / "capped.geojson"
+    lon, lat = _lonlat(*mission["centre_en"])
+    capped.write_text(json.dumps({"type": "Feature", "properties": {"radius": 60.0,
+                                                                    "ceiling": 700.0},
+                                  "geometry": {"type": "Point", "coordinates": [lon, lat]}}))
+    extra = [str(capped) if a == "capped" else str(a) for a in extra]
+    out = tmp_path / "o"
+    rc = cli.main(["plan", "--terrain", str(mission["dem"]), "--export", str(tmp_path / "a.plan"),
+                   "--export-altitude", "terrain", *extra, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_plan_toml_round_trips_the_repeatable_mission_flags(mission, tmp_path, capsys):
+    # The settings file a plan writes (here --dry-run's) reads back with --config as given.
+    lon, lat = _lonlat(*mission["centre_en"])
+    argv = ["plan", "--terrain", str(mission["dem"]), "--station", "300", "400", "10",
+            "--station", "500", "600", "2.5", "--export", str(tmp_path / "a.plan"),
+            "--export", str(tmp_path / "a.waypoints"), "--dry-run"]
+    assert cli.main(argv) == 0
+    first = capsys.readouterr().out
+    assert "station = [[300.0, 400.0, 10.0], [500.0, 600.0, 2.5]]" in first
+    (tmp_path / "plan.toml").write_text(first)
+    assert cli.main(["plan", "--config", str(tmp_path / "plan.toml"), "--dry-run"]) == 0
+    assert capsys.readouterr().out == first
+    (tmp_path / "bad.toml").write_text('[plan]\nexport = ["a.plan", "b.kml"]\n')
+    assert cli.main(["plan", "--config", str(tmp_path / "bad.toml"), "--dry-run"]) == 2
+    assert "'b.kml': the extension must be one of" in capsys.readouterr().err
