@@ -616,6 +616,14 @@ def _read_zones(plan: dict[str, Any], setup, source, destination) -> list[Any]:
         raise CLIError(f"--zones: {e}") from None
     if not zones:
         raise CLIError(f"--zones: {plan['zones']} holds no zone")
+    x0, x1, y0, y1 = setup.terrain.extent
+    for i, z in enumerate(zones):  # a zone off the terrain is a mistake in the file
+        r = getattr(z, "radius", 0.0)
+        v = np.asarray([z.centre] if hasattr(z, "radius") else z.vertices, np.float64)
+        (lx, ly), (hx, hy) = v.min(axis=0) - r, v.max(axis=0) + r
+        if hx < x0 or lx > x1 or hy < y0 or ly > y1:
+            raise CLIError(f"no-fly zone {i + 1} of {plan['zones']} lies outside the terrain: "
+                           f"{_zone_text(z, setup.georef)}")
     d = point_distances([source, destination], zones)  # (2, Z)
     for row, name in zip(d, ("source", "destination"), strict=True):
         if (row <= 0).any():
@@ -1192,7 +1200,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
 
     from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
-    from jaxpath.presets import fit_to_mission, terrain_following
+    from jaxpath.presets import FIT_MARGIN_SHARE, fit_to_mission, terrain_following
     from jaxpath.sweep import polyline_length
 
     given = vars(ns)
@@ -1256,13 +1264,22 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     for f in fields:
         if f.dest in given:
             values[f.section][f.name] = f.parse(given[f.dest])
-    cs = CostSettings(**values["cost"])
     # On a terrain file, samples, capacity and margin follow the mission unless the user
     # set them (the paper's generated terrains keep their setups' numbers).
     is_file = plan["terrain"] not in _GENERATED
+    user_set = set(config["cost"]) | {f.name for f in fields
+                                      if f.section == "cost" and f.dest in given}
+    c = values["cost"]
+    if "margin" not in user_set and c["margin"] > 0 and (
+            c["d_min"] + c["margin"] >= c["d_max"] - c["margin"]):
+        if not is_file:  # the mode's margin, which the user never gave, leaves no band
+            raise CLIError(f"the band [{c['d_min']:g}, {c['d_max']:g}] is too narrow for the "
+                           f"{plan['mode']} mode's margin {c['margin']:g}, kept inside it on "
+                           f"both sides: give --margin below {(c['d_max'] - c['d_min']) / 2:g} "
+                           "or widen the band")
+        c["margin"] = FIT_MARGIN_SHARE * (c["d_max"] - c["d_min"])  # fit_to_mission's
+    cs = CostSettings(**c)
     if is_file:
-        user_set = set(config["cost"]) | {f.name for f in fields
-                                          if f.section == "cost" and f.dest in given}
         cs = fit_to_mission(cs, terrain, source, destination, fixed=user_set)
     _check_endpoints_in_band(terrain, source, destination, cs, setup.georef is not None)
     zones = _read_zones(plan, setup, source, destination)
@@ -1298,6 +1315,17 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             # still below an endpoint flown at d_min (its ray must reach it).
             stations, terrain, weight=plan["sight_weight"], buffer=cs.d_min / 2,
             constraint=plan["sight"] == "hard"),))
+        if plan["sight"] == "hard":  # a path must start and end in sight: check up front
+            from jaxpath.stations import covered
+
+            seen = covered(cs.extra_terms[-1].stations, terrain, [source, destination])
+            for name, ok, p in zip(("source", "destination"), seen, (source, destination),
+                                   strict=True):
+                if not ok:
+                    raise CLIError(
+                        f"the {name} {_where(p, setup.georef)} is out of sight of every "
+                        "station (or out of their range): no path from it can stay in sight; "
+                        "move a station, raise its antenna, or use --sight soft")
     sweep = _read_sweep(plan, setup, terrain, source, destination, 0.5 * (cs.d_min + cs.d_max))
     if sweep is not None:
         term, lanes = sweep
@@ -1435,9 +1463,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"{_distance(math.dist(source[:2], destination[:2]), georef)} apart",
         f"best of {seeds.size} run(s): seed {int(result.seeds[best])} "
         f"(strategy {jaxpath.STRATEGIES[int(result.strategies[best])]})",
-        f"  feasible: {_yes(result.feasible[best])} at S={cs.samples} samples, "
-        f"{_yes(result.dense_feasible[best])} on the dense check ({result.dense_samples} "
-        "samples)",
+        f"  feasible: {_yes(result.feasible[best])} at the GA's S={cs.samples} samples"
+        + (f" (its band narrowed by the {cs.margin:g}{unit} margin)" if cs.margin else "")
+        + f", {_yes(result.dense_feasible[best])} on the dense check ({result.dense_samples} "
+        "samples, the true band)",
         f"  {length}{len(ctrl)} control points, cost {result.best_cost[best]:.5f}",
         f"  terms: {terms_text(t)}; dense: {terms_text(d)}",
         f"  clearance over the whole curve: {cert.clearance_min[best]:.4g} to "
@@ -1445,20 +1474,22 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"within {cert.bound[best]:.3g}{unit} between them (band [{cs.d_min:g}, "
         f"{cs.d_max:g}]{unit}): "
         f"{'certified' if cert.certified[best] else 'not certified'}",
-        f"  runs feasible: {n_feas}/{seeds.size} at S samples, {n_dense}/{seeds.size} dense, "
-        f"{n_safe}/{seeds.size} certified",
+        f"  runs: {n_feas}/{seeds.size} feasible at the GA's samples, {n_dense}/{seeds.size} "
+        f"on the dense check, {n_safe}/{seeds.size} certified (safe)",
         f"  wall time {result.wall_s:.1f} s (compilation included)",
     ]
-    lines.append(f"wrote {len(written)} files to {out}/:")
-    lines += [f"  {p.name}" for p in written]
     if sweep is not None:
         term = sweep[0]
         share = float(term.shares(result.best_points[best:best + 1],
                                   result.best_counts[best:best + 1])[0])
-        lines.append(f"  coverage of the sweep area: {100 * share:.1f}% of {term.area.count} "
-                     f"cells within {term.footprint:g} of the path ("
+        lines.insert(-1, f"  coverage of the sweep area: {100 * share:.1f}% of "
+                     f"{term.area.count} cells within {term.footprint:g}{unit} of the path ("
                      + ("done" if share >= term.target else "not done")
                      + f": target {100 * term.target:g}%)")
+        if share < term.target:
+            lines[0] += f"; coverage {100 * share:.1f}% short of its {100 * term.target:g}% target"
+    lines.append(f"wrote {len(written)} files to {out}/:")
+    lines += [f"  {p.name}" for p in written]
     if export_note:
         lines.append(export_note)
     if n_safe == 0:

@@ -162,6 +162,9 @@ def test_csvs_say_their_units_and_have_lat_lon(mission):
                           "[5, 30] (--d-min, --d-max)"),
     (["--altitude", 20, "--d-min", 25, "--d-max", 40],
      "the source flies 20 above the ground, outside the clearance band [25, 40]"),
+    (["--altitude", 2, "--d-min", 1, "--d-max", 3],
+     "the band [1, 3] is too narrow for the safe mode's margin 2.5, kept inside it on both "
+     "sides: give --margin below 1"),
 ])
 def test_bad_mission_arguments_are_one_line_errors(tmp_path, capsys, extra, needle):
     out = tmp_path / "o"
@@ -322,3 +325,41 @@ def test_plan_toml_round_trips_the_repeatable_mission_flags(mission, tmp_path, c
     (tmp_path / "bad.toml").write_text('[plan]\nexport = ["a.plan", "b.kml"]\n')
     assert cli.main(["plan", "--config", str(tmp_path / "bad.toml"), "--dry-run"]) == 2
     assert "'b.kml': the extension must be one of" in capsys.readouterr().err
+
+
+def test_an_endpoint_out_of_every_stations_sight_is_refused(tmp_path, capsys):
+    # A 60 high wall between the station (east) and the source (west): no path from the
+    # source can start in sight, so the hard sight constraint is refused before any run.
+    h = np.zeros((33, 33), np.float32)
+    h[:, 14:17] = 60.0
+    np.save(tmp_path / "wall.npy", h)
+    out = tmp_path / "o"
+    argv = ["plan", "--terrain", str(tmp_path / "wall.npy"), "--spacing", "1",
+            "--source", "2", "16", "15", "--destination", "30", "20", "15",
+            "--station", "30", "16", "2", "--out", str(out)]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "the source (2.00, 16.00, 15.00) is out of sight of every station" in err, err
+    assert err.count("\n") == 1 and not out.exists()
+    # As an objective (--sight soft) it is the user's choice: no refusal.
+    assert cli.main([*argv, "--sight", "soft", "--dry-run"]) == 0
+
+
+def test_a_zone_off_the_terrain_is_refused(mission, tmp_path, capsys):
+    far = tmp_path / "far.geojson"
+    lon, lat = _lonlat(E0 + 40_000.0, N0)  # 40 km east of a 1 km DEM
+    far.write_text(json.dumps({"type": "Feature", "properties": {"radius": 500.0},
+                               "geometry": {"type": "Point", "coordinates": [lon, lat]}}))
+    out = tmp_path / "o"
+    assert cli.main(["plan", "--terrain", str(mission["dem"]), "--zones", str(far),
+                     "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"no-fly zone 1 of {far} lies outside the terrain: a cylinder of radius 500 m" in err
+    assert not out.exists()
+
+
+def test_a_narrow_band_on_a_terrain_file_gets_its_fitted_margin(mission, capsys):
+    # On a file the margin is a tenth of the band (fit_to_mission), however narrow.
+    assert cli.main(["plan", "--terrain", str(mission["dem"]), "--d-min", "1", "--d-max", "3",
+                     "--altitude", "2", "--dry-run"]) == 0
+    assert "\nmargin = 0.2\n" in capsys.readouterr().out
