@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -51,6 +52,8 @@ __all__ = [
 TERRAIN_CMAP = "terrain"
 MAX_SURFACE_SIDE = 128
 PATH_SAMPLES = 400
+PROFILE_MAX_SAMPLES = 20_000
+"""Most points of the profile's curve (they are half a grid cell apart up to this many)."""
 _PATH_COLOURS = ("#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#17becf", "#e377c2", "#8c564b")
 _SOURCE_STYLE = dict(marker="^", color="#2ca02c", markeredgecolor="k", markersize=9, ls="none")
 _DEST_STYLE = dict(marker="*", color="#ffd700", markeredgecolor="k", markersize=13, ls="none")
@@ -107,6 +110,51 @@ def _count_label(ctrl: np.ndarray) -> str:
 def _dense_curve(ctrl: np.ndarray, samples: int = PATH_SAMPLES) -> np.ndarray:
     """The clamped cubic B-spline of ``ctrl`` at ``samples`` evenly spaced parameters."""
     return spline.basis_matrix(ctrl.shape[0], samples) @ ctrl
+
+
+def _curve_at(ctrl: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The clamped cubic B-spline of ``ctrl`` at the parameters ``u`` ``(M,)``: ``(M, 3)``."""
+    return spline._basis_of_degree(spline.knots(ctrl.shape[0]), u, spline.DEGREE) @ ctrl
+
+
+def _by_arc_length(ctrl: np.ndarray, step: float,
+                   cap: int = PROFILE_MAX_SAMPLES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The curve of ``ctrl`` at points evenly spaced by 3-D arc length, at most ``step``
+    apart (at least :data:`PATH_SAMPLES` points, at most ``cap``, where the spacing grows).
+
+    Evenly spaced parameters would not do: where control points stack up the curve's speed
+    varies a lot, and two of 400 samples can lie hundreds of metres apart. The curve is
+    sampled finely enough in ``u`` for its chords to measure the arc length (about four
+    per ``step``), then at the parameters of the evenly spaced lengths.
+
+    Returns:
+      ``(points (M, 3), s (M,), (u_fine, s_fine))``: the points, their arc lengths, and the
+      fine samples' parameters and arc lengths (``np.interp(u, u_fine, s_fine)`` is the arc
+      length at any parameter ``u``).
+    """
+    u0 = np.linspace(0.0, 1.0, 4097)
+    seg = np.linalg.norm(np.diff(_curve_at(ctrl, u0), axis=0), axis=1)
+    fine = max(float(step), float(seg.sum()) / cap) / 4.0
+    m = np.maximum(np.ceil(seg / fine), 1).astype(np.int64) if fine > 0 else np.ones(
+        len(seg), np.int64)
+    start = np.repeat(np.cumsum(m) - m, m)
+    frac = (np.arange(int(m.sum())) - start) / np.repeat(m, m)
+    i = np.repeat(np.arange(len(seg)), m)
+    u1 = np.r_[u0[i] + frac * (u0[i + 1] - u0[i]), 1.0]
+    s1 = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(_curve_at(ctrl, u1), axis=0), axis=1))]
+    length = float(s1[-1])
+    n = int(np.clip(math.ceil(length / step) + 1 if step > 0 else cap, PATH_SAMPLES, cap))
+    s = np.linspace(0.0, length, n)
+    return _curve_at(ctrl, np.interp(s, s1, u1)), s, np.stack([u1, s1])
+
+
+def _stretches(mask: np.ndarray) -> np.ndarray:
+    """``mask`` grown by one sample at each end of every run, so that a run of one sample
+    still draws as a line (to its neighbours)."""
+    grown = mask.copy()
+    grown[1:] |= mask[:-1]
+    grown[:-1] |= mask[1:]
+    return grown
 
 
 def _hillshade(h: np.ndarray, spacing: float = 1.0) -> np.ndarray:
@@ -316,6 +364,7 @@ def plot_path_3d(
         ax.computed_zorder = False
 
     gx, gy, h = _grid(terrain)
+    cell = float(np.abs(np.asarray(terrain.spacing, np.float64)).min())
     masts = np.zeros((len(stations), 4))  # x, y, ground, antenna
     if len(stations):
         masts[:, :2] = [st.position for st in stations]
@@ -343,10 +392,11 @@ def plot_path_3d(
         ax.plot(ctrl[:, 0], ctrl[:, 1], ctrl[:, 2], color=colour, lw=0.8, ls="--",
                 marker="o", ms=3.5, alpha=0.85, zorder=4)
         handles.append(line)
-        if band is not None:
-            bad = np.where(out_of_band(terrain, c, *band), c[:, 2], np.nan)
+        if band is not None:  # at most half a cell apart: no dip over a cell is missed
+            cb, _, _ = _by_arc_length(ctrl, 0.5 * cell)
+            bad = np.where(_stretches(out_of_band(terrain, cb, *band)), cb[:, 2], np.nan)
             if np.isfinite(bad).any():
-                (red,) = ax.plot(c[:, 0], c[:, 1], bad, color="red", lw=4.0, zorder=7,
+                (red,) = ax.plot(cb[:, 0], cb[:, 1], bad, color="red", lw=4.0, zorder=7,
                                  label=f"out of the band [{band[0]:g}, {band[1]:g}]")
                 if i == 0:
                     handles.append(red)
@@ -467,14 +517,17 @@ def plot_plan_profile(
     if float(h.max()) > float(h.min()):
         cs = ax_plan.contour(gx, gy, h, levels=8, colors="k", linewidths=0.4, alpha=0.45)
         ax_plan.clabel(cs, fontsize=6, fmt="%.0f")
-    # Dense curve: its samples include the cost's S samples (every k-th).
-    k = max(1, math.ceil(PATH_SAMPLES / max(S - 1, 1)))
-    dense = _dense_curve(ctrl, (S - 1) * k + 1)
-    ax_plan.plot(dense[:, 0], dense[:, 1], color="#d62728", lw=2.0, label="path (B-spline)")
+    # The curve at most half a grid cell apart along its length, so that the profile shows
+    # every dip out of the band over a single cell; the cost's S samples at their lengths.
+    dense, s, (u_fine, s_fine) = _by_arc_length(ctrl, 0.5 * min(abs(dx), abs(dy)))
+    cost_pts = spline.basis_matrix(ctrl.shape[0], S) @ ctrl
+    cost_s = np.interp(spline.parameters(S), u_fine, s_fine)
+    ax_plan.plot(dense[:, 0], dense[:, 1], color="#d62728", lw=2.0, zorder=4,
+                 label="path (B-spline)")
     ax_plan.plot(ctrl[:, 0], ctrl[:, 1], color="k", lw=0.8, ls="--", marker="o", ms=4,
-                 mfc="white", label=_count_label(ctrl))
-    ax_plan.plot(*ctrl[0, :2], **_SOURCE_STYLE, label="source")
-    ax_plan.plot(*ctrl[-1, :2], **_DEST_STYLE, label="destination")
+                 mfc="white", zorder=4, label=_count_label(ctrl))
+    ax_plan.plot(*ctrl[0, :2], **_SOURCE_STYLE, zorder=7, label="source")
+    ax_plan.plot(*ctrl[-1, :2], **_DEST_STYLE, zorder=7, label="destination")
     if crop:
         pts = [dense[:, :2]] + [np.asarray([st.position]) for st in stations]
         for z in zones:
@@ -496,12 +549,15 @@ def plot_plan_profile(
 
         cells, footprint = area[0].cells(), float(area[1])
         hit = seen(area[0], dense, footprint)[np.asarray(area[0].live, bool)]
-        for mask, colour, label in ((hit, "#2ca02c", "area seen"),
-                                    (~hit, "#ff7f0e", "area not seen")):
+        # Under the path (zorder 1.5, below the contours too), in colours the terrain's
+        # colour map has not: translucent white squares seen, magenta outlines not seen.
+        for mask, style, label in (
+                (hit, dict(color="white", mec="0.35", mew=0.3, alpha=0.55), "area seen"),
+                (~hit, dict(mfc="none", mec="#c2188b", mew=0.7, alpha=0.7), "area not seen")):
             if mask.any():
-                ax_plan.plot(cells[mask, 0], cells[mask, 1], ls="none", marker="s", ms=2.0,
-                             color=colour, alpha=0.6, zorder=2,
-                             label=f"{label} ({100 * mask.mean():.1f}%)")
+                ax_plan.plot(cells[mask, 0], cells[mask, 1], ls="none", marker="s", ms=2.6,
+                             zorder=1.5, gid=label, label=f"{label} ({100 * mask.mean():.1f}%)",
+                             **style)
     hidden = np.zeros(len(dense), bool)
     if stations:
         from jaxpath.stations import covered, pack
@@ -511,40 +567,41 @@ def plot_plan_profile(
         ax_plan.plot(pos[:, 0], pos[:, 1], ls="none", marker="^", ms=9, mfc="#1f1fbf",
                      mec="white", zorder=6, label=f"ground station{'s' * (len(stations) > 1)}")
         if hidden.any():
-            ax_plan.plot(dense[:, 0], np.where(hidden, dense[:, 1], np.nan), color="#ff7f0e",
-                         lw=3.5, zorder=5,
+            ax_plan.plot(dense[:, 0], np.where(_stretches(hidden), dense[:, 1], np.nan),
+                         color="#ff7f0e", lw=3.5, zorder=5, gid="out of sight",
                          label=f"out of sight ({100 * hidden.mean():.1f}% of the curve)")
     handles, _ = ax_plan.get_legend_handles_labels()
-    # "best": where the legend covers the fewest lines and markers (not the endpoints).
-    ax_plan.legend(handles=handles + _draw_zones(ax_plan, zones), loc="best", fontsize=7,
-                   framealpha=0.85)
+    # Outside the axes, below them: a legend inside covers the path or the zones somewhere.
+    handles += _draw_zones(ax_plan, zones)
+    ax_plan.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                   ncol=2 if len(handles) > 3 else len(handles), fontsize=7, frameon=False)
     fig.colorbar(ScalarMappable(Normalize(float(h.min()), max(float(h.max()), 1e-6)),
                                 TERRAIN_CMAP), ax=ax_plan, shrink=0.8,
                  label=f"ground height ({units})" if units else "ground height")
 
-    seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
-    s = np.r_[0.0, np.cumsum(seg)]
-    ground = terrain.height(dense[:, 0], dense[:, 1])
+    ground = np.asarray(terrain.height(dense[:, 0], dense[:, 1]), np.float64)
     base = min(float(ground.min()), float(h.min()))
     ax_prof.fill_between(s, base, ground, color="#8c6d46", alpha=0.55, lw=0, label="ground")
     ax_prof.fill_between(s, ground + d_min, ground + d_max, color="#2ca02c", alpha=0.18, lw=0,
                          label=f"band: ground + [{d_min:g}, {d_max:g}]")
-    ax_prof.plot(s, ground, color="#5b4427", lw=1.0)
-    ax_prof.plot(s, dense[:, 2], color="#1f77b4", lw=1.8, label="path altitude")
+    ax_prof.plot(s, ground, color="#5b4427", lw=1.0, gid="ground")
+    ax_prof.plot(s, dense[:, 2], color="#1f77b4", lw=1.8, zorder=3, label="path altitude")
     outside = out_of_band(terrain, dense, d_min, d_max)
-    if outside.any():
-        ax_prof.plot(s, np.where(outside, dense[:, 2], np.nan), color="red", lw=3.5,
-                     label=f"out of the band ({100 * outside.mean():.1f}% of the curve)")
     if hidden.any():
-        ax_prof.plot(s, np.where(hidden, dense[:, 2], np.nan), color="#ff7f0e", lw=3.0,
+        ax_prof.plot(s, np.where(_stretches(hidden), dense[:, 2], np.nan), color="#ff7f0e",
+                     lw=3.0, zorder=4, gid="out of sight",
                      label=f"out of the stations' sight ({100 * hidden.mean():.1f}%)")
-    cs_s, cs_z, cs_g = s[::k], dense[::k, 2], ground[::k]
-    clear = cs_z - cs_g
+    if outside.any():  # over the out-of-sight line: the band is a hard constraint
+        ax_prof.plot(s, np.where(_stretches(outside), dense[:, 2], np.nan), color="red",
+                     lw=3.5, zorder=5, solid_capstyle="butt", gid="out of band",
+                     label=f"out of the band ({100 * outside.mean():.1f}% of the curve)")
+    clear = cost_pts[:, 2] - np.asarray(terrain.height(cost_pts[:, 0], cost_pts[:, 1]))
     out = (clear < d_min) | (clear > d_max)
-    ax_prof.plot(cs_s[~out], cs_z[~out], ls="none", marker="o", ms=2.5, color="#1f77b4",
+    ax_prof.plot(cost_s[~out], cost_pts[~out, 2], ls="none", marker="o", ms=2.5,
+                 color="#1f77b4", zorder=3.5,  # under the red and orange stretches
                  label=f"cost samples in band ({int((~out).sum())}/{S})")
-    ax_prof.plot(cs_s[out], cs_z[out], ls="none", marker="o", ms=4, color="red",
-                 label=f"cost samples out of band ({int(out.sum())}/{S})")
+    ax_prof.plot(cost_s[out], cost_pts[out, 2], ls="none", marker="o", ms=4, color="red",
+                 zorder=6, label=f"cost samples out of band ({int(out.sum())}/{S})")
     ax_prof.set_xlim(0.0, s[-1] if s[-1] > 0 else 1.0)
     ax_prof.set_xlabel(f"arc length along the path ({units})" if units
                        else "arc length along the path")
@@ -568,6 +625,23 @@ _COLOURS = ("#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#bcbd22")
 _STYLES = ("-", "--", ":", "-.")
 
 
+_SERIES = {"best": "cost of the best-ranked path", "mean": "mean cost"}
+
+
+def _fit_title(ax: Axes, title: str) -> str:
+    """``title`` broken into lines that fit the axes' width (estimated from the font size):
+    first after a ``": "``, then between words. Constrained layout makes room for more
+    lines, not for a wider title (a long one is cut at both sides)."""
+    fig = ax.get_figure()
+    width = ax.get_position().width * fig.get_figwidth() * 72.0  # points
+    chars = max(20, int(width / (0.55 * ax.title.get_fontsize())))
+    if len(title) <= chars:
+        return title
+    head, sep, tail = title.partition(": ")
+    parts = [head + sep.rstrip(), tail] if sep and tail else [title]
+    return "\n".join(textwrap.fill(part, chars) for part in parts)
+
+
 def plot_convergence(
     history: Records,
     *,
@@ -585,15 +659,18 @@ def plot_convergence(
     a 10-90 percentile band; ``run=i`` plots run i alone. The y-axis is logarithmic when
     every plotted value is positive. With ``population`` normalisation the costs are
     relative to each generation's population, so they need not decrease as the GA improves
-    (pair the plot with :func:`plot_best_length` or :func:`plot_penalties`).
+    (pair the plot with :func:`plot_best_length` or :func:`plot_penalties`). "best" is the
+    cost of the best-ranked path: ranking puts the smallest constraint violation first, so
+    while no path is feasible its cost can rise.
 
     Args:
       history: :class:`~jaxpath.ga.Records` (``Result.history``).
       ax: axes to draw on; default a new figure.
       run: one run's index, or ``None`` for the median over runs.
-      title: axes title.
+      title: axes title (broken into lines where it is wider than the axes).
       label: prefix of the legend labels (e.g. the terrain's name); with a label, each call
-        on the same axes takes the next colour of the cycle.
+        on the same axes takes the next colour of the cycle, and the legend has no title
+        (a median over runs says so in its label).
       series: which of ``"best"`` and ``"mean"`` to draw.
       names, constraints: the term names and the hard constraints' names
         (``Result.term_names``, ``Result.constraint_names``; default the paper's). The first
@@ -616,10 +693,14 @@ def plot_convergence(
     colours = {"best": "#1f77b4", "mean": "#ff7f0e"}
     if label is not None:  # several calls on one axes: one colour per call
         colours = dict.fromkeys(("best", "mean"), f"C{len(ax.get_legend_handles_labels()[0])}")
+    # With a label the calls on one axes may select different runs: each label says which
+    # (the legend's title would head every call's entries).
+    which_runs = "" if label is None or run is not None or B == 1 else (
+        f", median of {B} runs (10-90 % band)")
     plotted = []
     for name in series:
         runs = _pick_run(hist[f"{name}_cost"], run)
-        _band(ax, g, runs, colours[name], f"{prefix}{name} cost",
+        _band(ax, g, runs, colours[name], f"{prefix}{_SERIES[name]}{which_runs}",
               ls="-" if name == "best" else "--")
         plotted.append(runs)
     values = np.concatenate([p.ravel() for p in plotted])
@@ -631,16 +712,17 @@ def plot_convergence(
     if feasible.any():
         first = int(np.argmax(feasible.any(axis=0))) + 1
         ax.axvline(first, color="0.3", ls=":", lw=1.2,
-                   label=f"{prefix}best path feasible from generation {first}{which}")
+                   label=f"{prefix}best-ranked path feasible from generation {first}{which}")
     else:
-        ax.plot([], [], " ", label=f"{prefix}no feasible best path in any generation")
+        ax.plot([], [], " ", label=f"{prefix}no feasible best-ranked path in any generation")
     ax.set_xlim(1, max(G, 2))
     ax.set_xlabel("generation")
     ax.set_ylabel("normalised cost")
     ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize=8, title=_legend_title(B, run), title_fontsize=7)
+    ax.legend(fontsize=8, title=None if label is not None else _legend_title(B, run),
+              title_fontsize=7)
     if title:
-        ax.set_title(title)
+        ax.set_title(_fit_title(ax, title))
     return fig
 
 

@@ -108,22 +108,23 @@ def test_convergence_median_band_and_single_run(result):
     fig = plotting.plot_convergence(result.history, title="conv")
     ax = fig.axes[0]
     labels = [ln.get_label() for ln in _lines(ax)]
-    assert labels[:2] == ["best cost", "mean cost"]
+    assert labels[:2] == ["cost of the best-ranked path", "mean cost"]
     # The first generation whose best path meets every constraint, of any run, is marked.
     ok = (np.asarray(result.history.best_terms)[..., :3] == 0).all(axis=-1)
     if ok.any():
         first = int(np.argmax(ok.any(axis=0))) + 1
-        assert labels[2] == f"best path feasible from generation {first} (first of 2 runs)"
+        assert labels[2] == (
+            f"best-ranked path feasible from generation {first} (first of 2 runs)")
         assert _lines(ax)[2].get_xdata()[0] == first
     else:
-        assert labels[2] == "no feasible best path in any generation"
+        assert labels[2] == "no feasible best-ranked path in any generation"
     assert len(ax.collections) == 2  # 10-90 percentile bands
     assert len(ax.get_lines()[0].get_xdata()) == GA.generations
     assert ax.get_yscale() in ("log", "linear")
     fig1 = plotting.plot_convergence(result.history, run=1, label="t", series=("best",))
     ax1 = fig1.axes[0]
     np.testing.assert_allclose(ax1.get_lines()[0].get_ydata(), result.history.best_cost[1])
-    assert not ax1.collections and _legend_texts(ax1)[0] == "t: best cost"
+    assert not ax1.collections and _legend_texts(ax1)[0] == "t: cost of the best-ranked path"
     with pytest.raises(ValueError, match="series"):
         plotting.plot_convergence(result.history, series=("worst",))
     with pytest.raises(IndexError):
@@ -137,15 +138,16 @@ def test_convergence_log_scale_when_positive():
         feasible=np.zeros((1, 3)), best_count=np.full((1, 3), 5))
     ax = plotting.plot_convergence(rec).axes[0]
     assert ax.get_yscale() == "log"
-    assert _legend_texts(ax)[-1] == "best path feasible from generation 1 (first of 1 run)"
+    assert _legend_texts(ax)[-1] == (
+        "best-ranked path feasible from generation 1 (first of 1 run)")
     never = jaxpath.ga.Records(**{**rec.__dict__, "best_terms": np.ones((1, 3, 4))})
     assert _legend_texts(plotting.plot_convergence(never).axes[0])[-1] == (
-        "no feasible best path in any generation")
+        "no feasible best-ranked path in any generation")
     feasible_late = jaxpath.ga.Records(**{**rec.__dict__,
                                           "best_terms": np.array([[[1.0, 0, 0, 9]] * 2
                                                                   + [[0, 0, 0, 9.0]]])})
     assert _legend_texts(plotting.plot_convergence(feasible_late).axes[0])[-1] == (
-        "best path feasible from generation 3 (first of 1 run)")
+        "best-ranked path feasible from generation 3 (first of 1 run)")
     zero = jaxpath.ga.Records(**{**rec.__dict__, "best_cost": np.array([[0.5, 0.0, 0.0]])})
     assert plotting.plot_convergence(zero).axes[0].get_yscale() == "linear"
     with pytest.raises(TypeError):
@@ -240,6 +242,11 @@ def test_stations_and_out_of_sight_stretches_are_drawn():
     assert "ground station" in texts
     assert any(x.startswith("out of sight (") for x in texts)  # the low end behind the wall
     assert any(x.startswith("out of the stations' sight (") for x in _legend_texts(prof))
+    # The band (a hard constraint) is drawn over the stations' sight.
+    (red,) = [ln for ln in prof.get_lines() if ln.get_gid() == "out of band"]
+    (orange,) = [ln for ln in prof.get_lines() if ln.get_gid() == "out of sight"]
+    assert red.get_zorder() > orange.get_zorder()
+    assert np.isfinite(red.get_ydata()).any() and np.isfinite(orange.get_ydata()).any()
 
 
 def test_plan_view_crops_to_the_mission():
@@ -304,3 +311,105 @@ def test_path_3d_draws_the_zones_from_floor_to_ceiling():
                                                    (2.0, 26.0)}
         np.testing.assert_allclose(ring[:, 2], z, rtol=1e-6)
     assert "no-fly zones (2)" in [t.get_text() for t in fig.legends[0].get_texts()]
+
+
+def _drawn(fig: Figure) -> Figure:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()  # lays out the figure (constrained layout, extents)
+    return fig
+
+
+def test_profile_shows_a_one_cell_valley_between_sparse_samples():
+    """Control points stacked at the ends: the curve crosses the middle within a few
+    parameter steps, so evenly spaced parameters step over a valley one cell wide."""
+    h = np.zeros((9, 257), np.float32)
+    h[:, 128] = -8.0  # bilinear: clearance above 15 only for |x - 128| < 3/8
+    t = jaxpath.Terrain.from_array(h)
+    ctrl = np.array([[2.0, 4.0, 10.0]] * 8 + [[254.0, 4.0, 10.0]] * 8)
+    coarse = plotting._dense_curve(ctrl, 404)  # what the profile drew before
+    assert np.diff(coarse[:, 0]).max() > 5.0  # 6 cells apart mid-way
+    assert not plotting.out_of_band(t, coarse, COST.d_min, COST.d_max).any()
+    prof = plotting.plot_plan_profile(t, ctrl, COST).axes[1]
+    (ground,) = [ln for ln in prof.get_lines() if ln.get_gid() == "ground"]
+    assert np.diff(ground.get_xdata()).max() <= 0.5 + 1e-9  # half a cell along the curve
+    assert ground.get_ydata().min() <= -6.0 + 1e-6  # within a quarter cell of its floor
+    (red,) = [ln for ln in prof.get_lines() if ln.get_gid() == "out of band"]
+    s = np.asarray(red.get_xdata())[np.isfinite(red.get_ydata())]
+    valley = 128.0 - 2.0  # its arc length (a straight level path from x = 2)
+    assert s.size >= 2 and s.min() <= valley <= s.max() and s.max() - s.min() < 2.0
+    assert any(x.startswith("out of the band (") for x in _legend_texts(prof))
+
+
+def test_profile_spacing_is_capped_on_a_long_path():
+    ctrl = np.array([[0.0, 1.0, 9.0], [1000.0, 1.0, 9.0], [3000.0, 2.0, 9.0],
+                     [3999.0, 1.0, 9.0]])
+    dense, s, _ = plotting._by_arc_length(ctrl, 0.05)
+    assert len(dense) == plotting.PROFILE_MAX_SAMPLES
+    np.testing.assert_allclose(np.diff(s), s[-1] / (len(s) - 1))
+    np.testing.assert_allclose(dense[[0, -1]], ctrl[[0, -1]], atol=1e-9)
+
+
+def test_sweep_cells_lie_under_the_path_in_colours_off_the_terrain_map():
+    from matplotlib.colors import to_rgb
+
+    from jaxpath.sweep import area_from_mask
+
+    mask = np.zeros((33, 33), bool)
+    mask[10:24, 4:28] = True
+    area = area_from_mask(mask, TERRAIN)
+    path = np.array([[1.0, 16.0, 50.0], [10.0, 16.0, 55.0], [20.0, 17.0, 55.0],
+                     [31.0, 16.0, 50.0]])
+    plan = plotting.plot_plan_profile(TERRAIN, path, COST, area=(area, 2.0)).axes[0]
+    (curve,) = [ln for ln in plan.get_lines() if ln.get_label() == "path (B-spline)"]
+    cells = {ln.get_gid(): ln for ln in plan.get_lines() if ln.get_gid() in (
+        "area seen", "area not seen")}
+    assert set(cells) == {"area seen", "area not seen"}
+    for ln in cells.values():
+        assert ln.get_zorder() < curve.get_zorder()
+        for c in (ln.get_markerfacecolor(), ln.get_markeredgecolor()):
+            if c != "none":  # not the terrain map's greens: white/grey, or magenta
+                r, g, b = to_rgb(c)
+                assert not (g > r + 0.1 and g > b + 0.1), c
+    texts = _legend_texts(plan)
+    shares = [float(re.search(r"\(([0-9.]+)%\)", x).group(1)) for x in texts
+              if x.startswith("area ")]
+    assert len(shares) == 2 and sum(shares) == pytest.approx(100.0, abs=0.11)
+
+
+def test_plan_legend_lies_outside_the_plan_view():
+    from jaxpath.zones import Cylinder
+
+    path = np.array([[1.0, 1.0, 50.0], [10.0, 12.0, 55.0], [20.0, 22.0, 55.0],
+                     [31.0, 31.0, 50.0]])
+    fig = _drawn(plotting.plot_plan_profile(TERRAIN, path, COST, zones=[Cylinder((22, 10), 4)]))
+    plan = fig.axes[0]
+    box, leg = plan.get_window_extent(), plan.get_legend().get_window_extent()
+    assert leg.y1 <= box.y0  # below the axes: it covers neither the path nor the zones
+    assert fig.bbox.y0 <= leg.y0 and fig.bbox.x0 <= leg.x0 and leg.x1 <= fig.bbox.x1
+
+
+def test_long_convergence_title_is_wrapped_inside_the_figure(result):
+    title = ("NOT SAFE (no run passed the dense check): cost per generation (bounds "
+             "normalisation)")
+    fig = _drawn(plotting.plot_convergence(result.history, run=0, title=title))
+    text = fig.axes[0].title
+    assert "\n" in text.get_text() and text.get_text().replace("\n", " ") == title
+    assert text.get_text().startswith("NOT SAFE (no run passed the dense check):\n")
+    ext = text.get_window_extent()
+    assert fig.bbox.x0 <= ext.x0 and ext.x1 <= fig.bbox.x1 and ext.y1 <= fig.bbox.y1
+    short = plotting.plot_convergence(result.history, title="conv").axes[0]
+    assert short.get_title() == "conv"
+
+
+def test_convergence_legend_says_which_runs_each_entry_is(result):
+    """As the command line draws it: the best run, then the median of all runs."""
+    fig = plotting.plot_convergence(result.history, run=1, label="seed 1")
+    plotting.plot_convergence(result.history, ax=fig.axes[0], label="all runs",
+                              series=("best",))
+    leg = fig.axes[0].get_legend()
+    assert leg.get_title().get_text() == ""  # no "median of 2 runs" over seed 1's entries
+    texts = _legend_texts(fig.axes[0])
+    assert texts[:2] == ["seed 1: cost of the best-ranked path", "seed 1: mean cost"]
+    assert "all runs: cost of the best-ranked path, median of 2 runs (10-90 % band)" in texts
+    assert not any("best cost" in x for x in texts)  # it need not fall: no "best" promised
