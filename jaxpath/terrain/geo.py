@@ -16,7 +16,14 @@ longitude and latitude with pyproj:
   curvature at the DEM's centre latitude ``lat_c``. The scales are exact at the centre; away
   from it east-west lengths are off by about ``tan(lat_c) * dlat`` (``dlat`` in radians from
   the centre: 0.2% over matplotlib's Jacksboro DEM, 1% some 60 km north or south of the
-  centre at 45 degrees). For larger DEMs reproject to a projected CRS first (``gdalwarp``).
+  centre at 45 degrees). For larger DEMs reproject to a projected CRS first (``gdalwarp``);
+  :meth:`Georef.scale_error` gives the figure for a DEM (:func:`~jaxpath.terrain.read` warns
+  above 0.5%).
+
+Longitudes: :meth:`Georef.to_lonlat` returns them in [-180, 180); :meth:`Georef.from_lonlat`
+takes either convention (-123 or 237) and, for a geographic CRS, maps it to the DEM's own: the
+value within 180 degrees of the DEM's centre longitude, so a DEM stored in 0..360 degrees, or
+one across the antimeridian, takes both.
 
 Example:
   >>> g = Georef.geographic("EPSG:4326", lon0=-84.5, lat0=36.5, lat_centre=36.6)
@@ -57,11 +64,15 @@ class Georef:
       offset: ``(2,)`` the CRS coordinates of the frame's ``(0, 0)``.
       scale: ``(2,)`` CRS units per metre along x and y (1 for a metric projected CRS,
         degrees per metre for a geographic one).
+      centre: ``(2,)`` the CRS coordinates of the DEM's centre, or ``None`` (then
+        ``offset``). For a geographic CRS: the latitude whose metric scales the frame uses and
+        the longitude that :meth:`from_lonlat` wraps to within 180 degrees of.
     """
 
     crs: str
     offset: tuple[float, float]
     scale: tuple[float, float]
+    centre: tuple[float, float] | None = None
 
     @classmethod
     def projected(cls, crs, origin: tuple[float, float]) -> Georef:
@@ -74,9 +85,12 @@ class Georef:
                    scale=(1.0 / unit, 1.0 / unit))
 
     @classmethod
-    def geographic(cls, crs, *, lon0: float, lat0: float, lat_centre: float) -> Georef:
-        """A geographic CRS; ``(lon0, lat0)`` is the frame's ``(0, 0)``, the metric scales
-        are those at ``lat_centre`` (module docstring)."""
+    def geographic(cls, crs, *, lon0: float, lat0: float, lat_centre: float,
+                   lon_centre: float | None = None) -> Georef:
+        """A geographic CRS; ``(lon0, lat0)`` (degrees, the DEM's own longitude convention)
+        is the frame's ``(0, 0)``, the metric scales are those at ``lat_centre`` (module
+        docstring); ``lon_centre`` (default ``lon0``) is the DEM's centre longitude, around
+        which :meth:`from_lonlat` wraps."""
         c = _crs(crs)
         if not c.is_geographic:
             raise ValueError(f"{c.name} is not a geographic coordinate system")
@@ -86,13 +100,19 @@ class Georef:
         n, m = radii_of_curvature(e.semi_major_metre, e.inverse_flattening, lat_centre)
         per_deg_x = n * math.cos(math.radians(lat_centre)) * math.pi / 180.0
         per_deg_y = m * math.pi / 180.0
+        lon_c = float(lon0 if lon_centre is None else lon_centre)
         return cls(crs=c.to_wkt(), offset=(float(lon0), float(lat0)),
-                   scale=(1.0 / per_deg_x, 1.0 / per_deg_y))
+                   scale=(1.0 / per_deg_x, 1.0 / per_deg_y), centre=(lon_c, float(lat_centre)))
 
     @property
     def metres_per_unit(self) -> tuple[float, float]:
         """Metres of the frame per CRS unit along x and y (e.g. per degree)."""
         return 1.0 / self.scale[0], 1.0 / self.scale[1]
+
+    @property
+    def is_geographic(self) -> bool:
+        """Whether the CRS is geographic (longitude/latitude degrees)."""
+        return bool(self._crs.is_geographic)
 
     @functools.cached_property
     def _crs(self):
@@ -127,12 +147,15 @@ class Georef:
                 (np.asarray(cy, np.float64) - self.offset[1]) / self.scale[1])
 
     def to_lonlat(self, x, y) -> tuple[np.ndarray, np.ndarray]:
-        """Frame metres -> WGS 84 ``(lon, lat)`` degrees (float64 arrays)."""
+        """Frame metres -> WGS 84 ``(lon, lat)`` degrees (float64 arrays), longitudes in
+        [-180, 180) whatever the DEM's convention."""
         lon, lat = self._to_wgs84.transform(*self.to_crs(x, y))
-        return np.asarray(lon, np.float64), np.asarray(lat, np.float64)
+        return _wrap(np.asarray(lon, np.float64), 0.0), np.asarray(lat, np.float64)
 
     def from_lonlat(self, lon, lat) -> tuple[np.ndarray, np.ndarray]:
-        """WGS 84 ``(lon, lat)`` degrees -> frame metres (float64 arrays).
+        """WGS 84 ``(lon, lat)`` degrees -> frame metres (float64 arrays). A longitude may
+        be given in any convention (-123 and 237 are the same meridian); for a geographic CRS
+        it lands within 180 degrees of the DEM's centre longitude.
 
         Raises:
           ValueError: a latitude outside [-90, 90] or a non-finite coordinate.
@@ -142,20 +165,80 @@ class Georef:
             raise ValueError(f"lon/lat must be finite, got lon={lon}, lat={lat}")
         if np.any(np.abs(lat) > 90.0):
             raise ValueError(f"latitude must lie in [-90, 90] degrees, got {lat}")
-        cx, cy = self._from_wgs84.transform(lon, lat)
+        cx, cy = self._from_wgs84.transform(_wrap(lon, 0.0), lat)
+        cx = np.asarray(cx, np.float64)
+        if self.is_geographic:
+            cx = _wrap(cx, (self.centre or self.offset)[0], self._lon_period)
         return self.from_crs(cx, cy)
+
+    def lonlat_bounds(self, extent: tuple[float, float, float, float]
+                      ) -> tuple[float, float, float, float]:
+        """``(lon_min, lon_max, lat_min, lat_max)``, WGS 84 degrees, of the frame rectangle
+        ``extent = (x_min, x_max, y_min, y_max)`` metres (e.g. ``Terrain.extent``): the
+        west and east edges in [-180, 180], ``lon_min > lon_max`` when the rectangle crosses
+        the antimeridian (as a GeoJSON bbox). Projected CRSs: over 64 points a side."""
+        x0, x1, y0, y1 = (float(v) for v in extent)
+        t = np.linspace(0.0, 1.0, 65)
+        xs = np.concatenate([x0 + (x1 - x0) * t, np.full_like(t, x1), x1 - (x1 - x0) * t,
+                             np.full_like(t, x0)])
+        ys = np.concatenate([np.full_like(t, y0), y0 + (y1 - y0) * t, np.full_like(t, y1),
+                             y1 - (y1 - y0) * t])
+        lon, lat = self.to_lonlat(xs, ys)
+        lon_c = float(self.to_lonlat(0.5 * (x0 + x1), 0.5 * (y0 + y1))[0])
+        d = _wrap(lon - lon_c, 0.0)  # east of the centre, in [-180, 180)
+        west = float(_wrap(np.float64(lon_c + d.min()), 0.0))  # [-180, 180)
+        east = -float(_wrap(np.float64(-(lon_c + d.max())), 0.0))  # (-180, 180]
+        return west, east, float(lat.min()), float(lat.max())
+
+    def scale_error(self, extent: tuple[float, float, float, float]) -> float:
+        """The largest relative error of the frame's east-west lengths over the frame
+        rectangle ``extent = (x_min, x_max, y_min, y_max)`` metres: ``true / frame - 1`` at
+        the latitude where it is largest in magnitude (signed; ``N(lat) cos(lat) /
+        (N(lat_c) cos(lat_c)) - 1`` with the ellipsoid's radius ``N``, module docstring).
+        0 for a projected CRS, whose own metres the frame is."""
+        if not self.is_geographic:
+            return 0.0
+        lat_c = (self.centre or self.offset)[1]
+        lat0, lat1 = sorted(float(v) for v in self.to_crs(0.0, np.array(extent[2:]))[1])
+        lats = [lat0, lat1] + ([0.0] if lat0 < 0.0 < lat1 else [])
+        e = self._crs.ellipsoid
+
+        def per_deg(lat: float) -> float:
+            n = radii_of_curvature(e.semi_major_metre, e.inverse_flattening, lat)[0]
+            return n * math.cos(math.radians(lat))
+
+        errs = [per_deg(v) / per_deg(lat_c) - 1.0 for v in lats]
+        return max(errs, key=abs)
+
+    @functools.cached_property
+    def _lon_period(self) -> float:
+        """A full turn in the CRS's longitude unit (360 for degrees)."""
+        return round(math.tau / float(self._crs.axis_info[0].unit_conversion_factor), 9)
 
     def to_dict(self) -> dict:
         """JSON-ready: the CRS's name, WKT, offset and scale."""
         return {"crs_name": self.name, "crs": self.crs, "offset": list(self.offset),
                 "scale": list(self.scale),
+                **({"centre": list(self.centre)} if self.centre is not None else {}),
                 "frame": "x east, y north: metres from the south-west cell centre; "
                          "z: metres above mean sea level"}
 
     @classmethod
     def from_dict(cls, d: dict) -> Georef:
+        c = d.get("centre")
         return cls(crs=str(d["crs"]), offset=tuple(map(float, d["offset"])),
-                   scale=tuple(map(float, d["scale"])))
+                   scale=tuple(map(float, d["scale"])),
+                   centre=None if c is None else tuple(map(float, c)))
+
+
+def _wrap(v: np.ndarray, centre: float, period: float = 360.0) -> np.ndarray:
+    """``v`` (angles) moved by whole turns of ``period`` into ``[centre - period/2,
+    centre + period/2)``; values already there are returned unchanged (bit for bit)."""
+    v = np.asarray(v, np.float64)
+    lo, hi = centre - 0.5 * period, centre + 0.5 * period
+    w = lo + np.mod(v - lo, period)
+    w = np.where(w >= hi, w - period, w)
+    return np.where((v >= lo) & (v < hi), v, w)
 
 
 def _crs(crs):

@@ -10,7 +10,10 @@ A file with a coordinate system (a GeoTIFF's or ``.hgt``'s CRS; an ``.npz``'s lo
 latitudes, taken as WGS 84) is planned in a local metric frame whose ``(0, 0)`` is the
 south-west cell's centre, and :func:`read` returns its :class:`~jaxpath.terrain.geo.Georef`
 beside the terrain (the way to longitude, latitude and the CRS; the frame and its accuracy
-are described there). Heights are taken as metres above mean sea level. A file without
+are described there). A geographic DEM whose east-west cell size is off by more than
+:data:`MAX_SCALE_ERROR` (0.5%) at its edges (about a degree across and more) warns, naming
+its extent and the error, with the advice to reproject it. Heights are taken as metres above
+mean sea level. A file without
 one (``.npy``, images, a bare TIFF) keeps its own grid units; unless ``spacing`` is given it
 gets spacing 1 with a warning that names it.
 
@@ -34,7 +37,7 @@ import numpy as np
 from jaxpath.terrain.geo import Georef
 from jaxpath.terrain.grid import Terrain
 
-__all__ = ["HEIGHT_KEYS", "Dem", "load", "read"]
+__all__ = ["HEIGHT_KEYS", "MAX_SCALE_ERROR", "Dem", "load", "read"]
 
 #: Array names tried, in order, for the heights in an ``.npz`` when ``key`` is not given.
 HEIGHT_KEYS: tuple[str, ...] = ("elevation", "topo", "heights", "z", "dem")
@@ -48,6 +51,9 @@ _VECTOR_KEYS: tuple[tuple[str, str, bool], ...] = (
 # Largest cell size (degrees) for which bounds-style .npz metadata is taken as geographic
 # when ``geographic`` is left to auto-detection: one arc-minute.
 _MAX_AUTO_GEOGRAPHIC_CELL = 1.0 / 60.0 + 1e-12
+#: Largest east-west scale error (fraction, :meth:`Georef.scale_error`) of a geographic DEM
+#: read without a warning: 0.5% (Jacksboro's 0.33 x 0.29 degrees at 36.6 N: 0.2%).
+MAX_SCALE_ERROR = 0.005
 # A coordinate vector whose points stray up to this far (in cells) from an evenly spaced grid
 # is taken as that grid (the data untouched); further, the data is resampled onto it.
 _UNIFORM_TOL_CELLS = 0.5
@@ -65,6 +71,7 @@ class _Grid:
     spacing: tuple[float, float] | None = None  # None: the file has none
     origin: tuple[float, float] = (0.0, 0.0)
     georef: Georef | None = None
+    notes: tuple[str, ...] = ()  # warnings for read() to give its caller
 
 
 class Dem(NamedTuple):
@@ -122,7 +129,8 @@ def read(
       are not; bounds-style metadata is geographic when all bounds lie in longitude
       ``[-180, 360]`` / latitude ``[-90, 90]`` ranges and ``dx``, ``dy`` are at most one
       arc-minute (``1/60`` deg). Geographic grids get metric spacing (module docstring) and
-      origin ``(0, 0)``. Without georeferencing: spacing 1, origin ``(0, 0)``, no flip.
+      origin ``(0, 0)``; longitudes may be stored in -180..180 or 0..360 degrees. Without
+      georeferencing: spacing 1, origin ``(0, 0)``, no flip.
     * ``.png``, ``.jpg``, ``.jpeg``, ``.bmp``: a grey-scale image (read with Pillow);
       RGB(A) and palette images are converted to luminance ``0.299 R + 0.587 G + 0.114 B``
       (ITU-R 601, as Pillow's ``"L"`` mode, without its rounding), alpha ignored. Heights are
@@ -199,6 +207,8 @@ def read(
             f"{p}: unknown terrain file extension {p.suffix!r}; expected one of .npy, .npz, "
             f"{', '.join(_IMAGE_EXTS)}, {', '.join(_RASTER_EXTS)}"
         )
+    for note in grid.notes:
+        warnings.warn(note, UserWarning, stacklevel=2)
 
     heights = grid.heights * scale if scale != 1.0 else grid.heights
     if sea_floor not in (None, True, False):
@@ -263,13 +273,36 @@ def _is_2d_real(a: np.ndarray) -> bool:
 def _geographic_grid(p: Path, h: np.ndarray, step: tuple[float, float],
                      corner: tuple[float, float], crs="EPSG:4326") -> _Grid:
     """A grid in degrees: ``step`` ``(dlon, dlat)``, ``corner`` the south-west cell centre's
-    ``(lon, lat)``; metric spacing and the georeference from :class:`Georef`."""
-    lat_c = corner[1] + 0.5 * (h.shape[0] - 1) * step[1]
-    if not (-90.0 < corner[1] and lat_c < 90.0 and corner[1] + (h.shape[0] - 1) * step[1] <= 90):
+    ``(lon, lat)``; metric spacing and the georeference from :class:`Georef`, and a note
+    (warning) when its east-west scale error exceeds :data:`MAX_SCALE_ERROR`."""
+    ny, nx = h.shape
+    lat_c = corner[1] + 0.5 * (ny - 1) * step[1]
+    if not (-90.0 < corner[1] and lat_c < 90.0 and corner[1] + (ny - 1) * step[1] <= 90):
         raise ValueError(f"{p}: geographic grid with latitudes from {corner[1]} outside [-90, 90]")
-    g = Georef.geographic(crs, lon0=corner[0], lat0=corner[1], lat_centre=lat_c)
+    g = Georef.geographic(crs, lon0=corner[0], lat0=corner[1], lat_centre=lat_c,
+                          lon_centre=corner[0] + 0.5 * (nx - 1) * step[0])
     mx, my = g.metres_per_unit
-    return _Grid(h, (step[0] * mx, step[1] * my), (0.0, 0.0), g)
+    spacing = (step[0] * mx, step[1] * my)
+    extent = (0.0, (nx - 1) * spacing[0], 0.0, (ny - 1) * spacing[1])
+    err = g.scale_error(extent)
+    if abs(err) <= MAX_SCALE_ERROR:
+        return _Grid(h, spacing, (0.0, 0.0), g)
+    west, east, south, north = g.lonlat_bounds(extent)
+    lon_c = (g.to_lonlat(0.5 * extent[1], 0.0)[0]).item()
+    if abs(lat_c) <= 84.0:  # UTM's range
+        zone = int((lon_c + 180.0) // 6.0) % 60 + 1
+        hemi, code = ("N", 32600 + zone) if lat_c >= 0 else ("S", 32700 + zone)
+        advice = f"e.g. UTM zone {zone}{hemi}: gdalwarp -t_srs EPSG:{code} in.tif out.tif"
+    else:
+        code = 3413 if lat_c > 0 else 3031
+        advice = f"e.g. polar stereographic: gdalwarp -t_srs EPSG:{code} in.tif out.tif"
+    note = (f"{p}: geographic DEM {(nx - 1) * step[0]:.3g} x {(ny - 1) * step[1]:.3g} degrees "
+            f"(lon {west:.4f} to {east:.4f}, lat {south:.4f} to {north:.4f}) planned on its "
+            f"grid with the metric cell sizes of its centre latitude {lat_c:.4f}: its "
+            f"east-west cell size is off by up to {abs(err):.1%} towards its edges (over "
+            f"{MAX_SCALE_ERROR:.1%}). For a metric frame reproject it to a projected CRS first "
+            f"({advice})")
+    return _Grid(h, spacing, (0.0, 0.0), g, (note,))
 
 
 # --------------------------------------------------------------------------------------- .npy
