@@ -479,7 +479,9 @@ def plot_plan_profile(
     centre of cell (0, 0)), the curve in x-y and its control points. Right: along the
     curve's arc length, the ground under the path, the ``[ground + d_min, ground + d_max]``
     band, the path's altitude and the cost's ``S = cost_settings.samples`` samples, red where
-    the vertical clearance is outside the band. (The cost's ``f21`` uses the 3-D distance to
+    the vertical clearance is outside the band. The curve is drawn at points half a grid
+    cell apart along it (up to :data:`PROFILE_MAX_SAMPLES`), so a dip out of the band over a
+    single cell shows. (The cost's ``f21`` uses the 3-D distance to
     the neighbouring grid points, so near steep slopes a sample can be penalised while its
     vertical clearance is inside the band.)
 
