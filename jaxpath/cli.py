@@ -293,7 +293,16 @@ def _field_spec(section: str, f: dataclasses.Field, hint: Any, doc: str) -> _Fie
         kwargs["type"] = _optional(kwargs["type"])
     flags = (*_ALIASES.get(f.name, ()), "--" + f.name.replace("_", "-"))
     default = f.default if f.default is not dataclasses.MISSING else None
-    return _Field(section, f.name, flags, parse, kwargs, default, doc)
+    return _Field(section, f.name, flags, parse, kwargs, default, _without_defaults(doc))
+
+
+def _without_defaults(doc: str) -> str:
+    """A settings field's docstring without the library's defaults ("(default 0 = the
+    paper)", '("update")'): ``--help`` states the defaults of the modes instead."""
+    doc = re.sub(r"\(default[^;()]*;\s*", "(", doc)  # "(default 5..16; static)" -> "(static)"
+    doc = re.sub(r"\(default,\s*", "(", doc)  # '"weighted" (default, the paper: ...)'
+    doc = re.sub(r"\s*\((?:default\b[^()]*|\"[a-z_]+\")\)", "", doc)
+    return doc
 
 
 def settings_fields() -> list[_Field]:
@@ -863,7 +872,11 @@ def _add_plan_arguments(p: argparse.ArgumentParser, fields: list[_Field]) -> Non
               "ga": "GA settings (jaxpath.GASettings)"}
     note = ("[default: ...] is --mode safe's value (the default mode) or, where the modes "
             "differ, 'safe X, paper Y' (jaxpath.presets.MODES); where a generated terrain's "
-            "setup (jaxpath.presets.PAPER_SETUPS) sets a field, its value on each terrain.")
+            "setup (jaxpath.presets.PAPER_SETUPS) sets a field, its value on each terrain. "
+            "On a terrain file, samples, max_points and margin are sized to the mission "
+            "(jaxpath.presets.fit_to_mission: samples about a cell apart, a control point "
+            "per five cells, the margin a tenth of the band) unless given; --dry-run shows "
+            "them.")
     groups = {s: p.add_argument_group(t, note) for s, t in titles.items()}
     for f in fields:
         doc = f.doc.rstrip(".") if f.doc else f.name
@@ -1025,18 +1038,19 @@ def failure_report(cs, result, best: int, unit: str = "") -> str:
     u = f" {unit}" if unit else ""
     faults: list[str] = []
     advice: list[str] = []
+    more_points = f"more control points (--max-points, now {cs.max_points})"
     if lo <= 0:
         faults.append(f"dips {-lo:.4g}{u} below the ground at {_along(c.at_min[best], unit)} "
                       "along the path")
-        advice += ["more control points (--max-points)", "a higher band"]
+        advice += [more_points, "a larger --margin"]
     elif lo < cs.d_min:
         faults.append(f"comes within {lo:.4g}{u} of the ground (d_min {cs.d_min:g}) at "
                       f"{_along(c.at_min[best], unit)} along the path")
-        advice += ["more control points (--max-points)", "a smaller --d-min"]
+        advice += [more_points, "a smaller --d-min"]
     if hi > cs.d_max:
         faults.append(f"flies {hi - cs.d_max:.4g}{u} above the band (d_max {cs.d_max:g}) at "
                       f"{_along(c.at_max[best], unit)} along the path")
-        advice += ["a wider band (--d-max)", "more control points (--max-points)"]
+        advice += ["a wider band (--d-max)", more_points]
     if not faults and not c.certified[best] and c.checks[best]:
         faults.append(f"stays in the band at all {c.samples} checked samples, but between "
                       f"them its clearance is only certified within {bound:.3g}{u} of them "
@@ -1270,7 +1284,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     user_set = set(config["cost"]) | {f.name for f in fields
                                       if f.section == "cost" and f.dest in given}
     c = values["cost"]
-    if "margin" not in user_set and c["margin"] > 0 and (
+    if "margin" not in user_set and c["margin"] > 0 and 0 < c["d_min"] < c["d_max"] and (
             c["d_min"] + c["margin"] >= c["d_max"] - c["margin"]):
         if not is_file:  # the mode's margin, which the user never gave, leaves no band
             raise CLIError(f"the band [{c['d_min']:g}, {c['d_max']:g}] is too narrow for the "
