@@ -758,10 +758,11 @@ def _from_lonlat(flag: str, given: Sequence[float], setup) -> tuple[float, ...]:
     lat, lon = given[0], given[1]
     x, y = (float(v) for v in setup.georef.from_lonlat(lon, lat))
     if not setup.terrain.contains(x, y):
-        lon_lo, lat_lo = setup.georef.to_lonlat(*setup.terrain.extent[::2])
-        lon_hi, lat_hi = setup.georef.to_lonlat(*setup.terrain.extent[1::2])
+        lon_lo, lon_hi, lat_lo, lat_hi = setup.georef.lonlat_bounds(setup.terrain.extent)
+        across = " across the antimeridian" if lon_lo > lon_hi else ""
         raise CLIError(f"{flag} {lat:g} {lon:g} lies outside the terrain (lat in "
-                       f"[{lat_lo:.5f}, {lat_hi:.5f}], lon in [{lon_lo:.5f}, {lon_hi:.5f}])")
+                       f"[{lat_lo:.5f}, {lat_hi:.5f}], lon in [{lon_lo:.5f}, {lon_hi:.5f}]"
+                       f"{across})")
     return (x, y) if len(given) == 2 else (x, y, float(given[2]))
 
 

@@ -627,7 +627,7 @@ def default_setup(
             src_ij, dst_ij = (0, 0), (nx - 1, ny - 1)
         else:
             src_ij, dst_ij = (2, 2), (nx - 3, ny - 3)
-        desc = f"{terrain} ({ny}x{nx} grid)"
+        desc = f"{terrain} ({nx} x {ny} cells)"
         title = Path(terrain).name
         alt = 15.0 if altitude is None else float(altitude)
         cost, ga = {}, {}

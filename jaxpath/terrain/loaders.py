@@ -218,8 +218,9 @@ def read(
         if sea_floor is None:
             warnings.warn(
                 f"{p}: {int(below.sum())} cells below 0 (down to {float(heights.min()):g}): "
-                "taken as sea, the surface at 0 is the floor (sea_floor=False keeps the sea "
-                "bed)", UserWarning, stacklevel=2)
+                "taken as sea, the surface at 0 is the floor (in Python, "
+                "jaxpath.terrain.read(path, sea_floor=False) keeps the sea bed)", UserWarning,
+                stacklevel=2)
         heights = np.maximum(heights, 0.0)
     if spacing is not None and grid.georef is not None:
         raise ValueError(f"{p}: spacing={spacing!r} cannot override the spacing of a file "
