@@ -114,7 +114,7 @@ def _dense_curve(ctrl: np.ndarray, samples: int = PATH_SAMPLES) -> np.ndarray:
 
 def _curve_at(ctrl: np.ndarray, u: np.ndarray) -> np.ndarray:
     """The clamped cubic B-spline of ``ctrl`` at the parameters ``u`` ``(M,)``: ``(M, 3)``."""
-    return spline._basis_of_degree(spline.knots(ctrl.shape[0]), u, spline.DEGREE) @ ctrl
+    return spline.basis_at(ctrl.shape[0], u) @ ctrl
 
 
 def _by_arc_length(ctrl: np.ndarray, step: float,

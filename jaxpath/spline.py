@@ -17,6 +17,7 @@ import numpy as np
 
 __all__ = [
     "DEGREE",
+    "basis_at",
     "basis_matrix",
     "basis_table",
     "curve",
@@ -53,7 +54,13 @@ def basis_matrix(n: int, samples: int) -> np.ndarray:
     Rows sum to one; row 0 is ``e_0`` and the last row ``e_{n-1}`` (the curve is clamped to
     the source and the destination).
     """
-    return _basis_of_degree(knots(n), parameters(samples), DEGREE)
+    return basis_at(n, parameters(samples))
+
+
+def basis_at(n: int, u: np.ndarray) -> np.ndarray:
+    """Basis values ``N_i(u)`` at given parameters ``u`` in ``[0, 1]``, shape ``(len(u), n)``
+    float64 (:func:`basis_matrix` at its own evenly spaced parameters)."""
+    return _basis_of_degree(knots(n), np.asarray(u, np.float64), DEGREE)
 
 
 def greville(n: int) -> np.ndarray:

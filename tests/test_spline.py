@@ -54,6 +54,14 @@ def test_knots_rejects_fewer_than_four_points():
         spline.knots(3)
 
 
+@pytest.mark.parametrize("n", [4, 7, 16])
+def test_basis_at_matches_scipy_at_any_parameters(n):
+    rng = np.random.default_rng(n)
+    u = np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 200), R.knots(n)[4:-4]])
+    ref = BSpline.design_matrix(u, R.knots(n), 3).toarray()
+    np.testing.assert_allclose(spline.basis_at(n, u), ref, rtol=0, atol=1e-12)
+
+
 def test_basis_table_matches_scipy_design_matrix():
     table = spline.basis_table(N_MIN, N_MAX, S)
     assert table.shape == (N_MAX - N_MIN + 1, S, N_MAX) and table.dtype == np.float32
