@@ -515,9 +515,10 @@ def _plan_options() -> list[_Option]:
                 "on the curve's flight-path angle at every sample (default none; "
                 "jaxpath.costs.limits.Climb)", {"metavar": "DEG"}),
         _Option("seed_path", ("--seed-path",), _boolean,
-                "put a terrain-following path along the straight line into every run's "
-                "initial population (jaxpath.presets.terrain_following; default on in the "
-                "safe mode on terrain files; --no-seed-path turns it off)",
+                "put terrain-following paths into every run's initial population: along "
+                "the straight line, or with zones the detours round them on either side "
+                "that are not much longer than the shortest (jaxpath.presets.seed_paths; "
+                "default on in the safe mode on terrain files; --no-seed-path turns it off)",
                 {"action": argparse.BooleanOptionalAction}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
@@ -1215,7 +1216,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
 
     from jaxpath.costs import CostSettings
     from jaxpath.ga import GASettings
-    from jaxpath.presets import FIT_MARGIN_SHARE, fit_to_mission, terrain_following
+    from jaxpath.presets import FIT_MARGIN_SHARE, fit_to_mission, seed_paths
     from jaxpath.sweep import polyline_length
 
     given = vars(ns)
@@ -1404,10 +1405,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     initial = None
     if sweep is not None:  # a sweep starts from its lawn-mower path
         initial = [sweep[1]]
-    elif seed_path:  # with zones, detours left, right and on the nearer side of each
-        initial = [terrain_following(terrain, source, destination, cs, zones=zones, side=side,
-                                     buffer=zone_buffer)
-                   for side in ((1.0, -1.0, 0.0) if zones else (1.0,))]
+    elif seed_path:  # with zones, the detours round them that are not much longer
+        initial = seed_paths(terrain, source, destination, cs, zones=zones, buffer=zone_buffer)
     result = jaxpath.run(terrain, source, destination, cs, gs, seeds=seeds,
                          chunk=chunk, progress=plan["progress"], initial_paths=initial)
     best = best_run(result)

@@ -64,6 +64,7 @@ __all__ = [
     "default_setup",
     "fit_to_mission",
     "paper_setup",
+    "seed_paths",
     "terrain_following",
 ]
 
@@ -396,6 +397,34 @@ def terrain_following(terrain, source, destination, cs: CostSettings,
     path = np.column_stack([xy, z])
     path[0], path[-1] = a, b
     return path
+
+
+#: :func:`seed_paths` drops a detour more than this many times as long as the shortest.
+SEED_DETOUR_SLACK = 1.1
+
+
+def seed_paths(terrain, source, destination, cs: CostSettings, *, zones: Sequence = (),
+               buffer: float | None = None) -> list[np.ndarray]:
+    """The paths the command line seeds the GA with (``jaxpath.run(..., initial_paths=)``):
+    one :func:`terrain_following` path without zones; with zones, the detours to the left,
+    to the right and on the nearer side of each (``side`` +1, -1, 0), without those more
+    than :data:`SEED_DETOUR_SLACK` times as long as the shortest (a seed on the far side of
+    the zones draws runs to a long way round).
+
+    Example:
+      >>> from jaxpath.terrain import Terrain
+      >>> from jaxpath.zones import Cylinder
+      >>> t = Terrain.from_array(np.zeros((40, 40)))
+      >>> len(seed_paths(t, (2, 20, 15), (37, 20, 15), SAFE_COST,
+      ...                zones=[Cylinder((19.5, 20.0), 4.0)]))  # left and right alike
+      3
+    """
+    sides = (1.0, -1.0, 0.0) if zones else (1.0,)
+    paths = [terrain_following(terrain, source, destination, cs, zones=zones, side=side,
+                               buffer=buffer) for side in sides]
+    lengths = np.array([np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in paths])
+    return [p for p, n in zip(paths, lengths, strict=True)
+            if n <= SEED_DETOUR_SLACK * lengths.min()]
 
 
 #: The seed's dense curve: samples per control point (:func:`terrain_following`), the

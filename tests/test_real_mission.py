@@ -210,3 +210,22 @@ def test_detour_route_round_staggered_discs_is_a_continuous_path_outside_them():
             own = -np.sign((c - a) @ left) if side == 0 else side
             assert np.hypot(*(r - (c + own * 390.0 * left)).T).min() <= 25.0
             assert np.hypot(*(r - (c - own * 390.0 * left)).T).min() >= 150.0
+
+
+def test_seed_paths_keep_the_detours_that_are_not_much_longer():
+    # The line passes 4 north of a radius-6 disc's centre: round its north side is a short
+    # bend, round its south side a long way; the south detour is dropped, the north kept.
+    from jaxpath.zones import Cylinder
+
+    t = jaxpath.Terrain.from_array(np.zeros((60, 60)))
+    src, dst = (2.0, 30.0, 15.0), (57.0, 30.0, 15.0)
+    zone = Cylinder(centre=(29.5, 26.0), radius=6.0)
+    kept = presets.seed_paths(t, src, dst, presets.SAFE_COST, zones=[zone])
+    every = [presets.terrain_following(t, src, dst, presets.SAFE_COST, zones=[zone], side=s)
+             for s in (1.0, -1.0, 0.0)]
+    length = [float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) for p in every]
+    assert length[1] > 1.1 * min(length)  # the south (right) way is the long one
+    assert len(kept) == 2
+    np.testing.assert_array_equal(kept[0], every[0])
+    np.testing.assert_array_equal(kept[1], every[2])
+    assert all(p[:, 1].max() > 26.0 + 6.0 for p in kept)  # both pass north of the disc
