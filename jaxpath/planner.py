@@ -418,7 +418,8 @@ def run(
         ``ga_settings.strategy``.
       chunk: generations per compiled scan (default all). Progress and checkpoints happen
         between chunks.
-      progress: print generation, best cost and feasible count after each chunk (stderr).
+      progress: print the generation, the best-ranked path's cost and the feasible
+        count after each chunk (stderr).
       checkpoint: write the state to this ``.npz`` after every chunk (atomically).
       resume: continue from a checkpoint written by a run with the same arguments.
       devices: the devices the runs shard over (see :func:`run_mesh`): ``None`` (default)
@@ -532,7 +533,10 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
         if progress:
             best = np.asarray(rec.best_cost[:, -1])
             feas = np.asarray(rec.feasible[:, -1])
-            print(f"generation {done}/{gs.generations}  best cost {best.min():.5f} "
+            # The best-ranked path's cost: with feasible-first ranking and no feasible
+            # path yet it can rise, as the ranking puts the least violation first.
+            print(f"generation {done}/{gs.generations}  cost of the best-ranked path "
+                  f"{best.min():.5f} "
                   f"(median {np.median(best):.5f})  feasible individuals "
                   f"{int(feas.min())}..{int(feas.max())}/{gs.population}",
                   file=sys.stderr, flush=True)
