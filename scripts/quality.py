@@ -2,10 +2,13 @@
 against jaxpath's safe mode.
 
     python scripts/quality.py [--runs 20] [--generations 1000] [--json]
+        [--terrain terrain1|terrain2] [--terrain-seed N] [--modes paper safe]
 
-Both modes plan on the paper's hill terrain (``jaxpath.presets.PAPER_SETUPS`` terrain 2,
-128 x 128) from (2, 2) to (125, 125), endpoints mid-band (17.5 above the ground), with the
-setup's d_min 5, d_max 30, angle 120, S = 100, 5..16 control points and n_init 8:
+Both modes plan on a paper setup's terrain (``jaxpath.presets.PAPER_SETUPS``; default
+terrain 2, the hill, 128 x 128; ``--terrain-seed`` another terrain of its kind) from (2, 2)
+to (125, 125), endpoints mid-band (17.5 above the ground), with the setup's band, angle,
+S = 100, control points and n_init (terrain 2: d_min 5, d_max 30, angle 120, 5..16 points,
+n_init 8):
 
 * paper mode: ``jaxpath.presets.PAPER_COST`` and ``PAPER_GA`` (population 200, λ = 1,
   ``update``, weighted ranking, no margin);
@@ -23,6 +26,7 @@ distance to the grid points as the dense re-check does.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -59,10 +63,19 @@ def main() -> None:
                     help="GA generations (default 1000; e.g. 20 for a quick check)")
     ap.add_argument("--json", action="store_true",
                     help="print the report as JSON (NaN as null)")
+    ap.add_argument("--terrain", choices=("terrain1", "terrain2"), default="terrain2",
+                    help="the paper setup (default terrain2, the hill; terrain1: midpoint "
+                         "displacement)")
+    ap.add_argument("--terrain-seed", type=int, default=None,
+                    help="another seed of the setup's generator: a terrain of the same kind "
+                         "the GA was not tuned on (default the setup's own)")
+    ap.add_argument("--modes", nargs="+", choices=("paper", "safe"), default=("paper", "safe"))
     a = ap.parse_args()
     use_host_devices()  # as `jaxpath reproduce`: the runs side by side on every core
 
-    setup = paper_setup("terrain2")
+    setup = paper_setup(a.terrain)
+    if a.terrain_seed is not None:
+        setup = dataclasses.replace(setup, seed=a.terrain_seed)
     terrain = setup.terrain()
     h = terrain.height
     src = (2.0, 2.0, float(h(2.0, 2.0)) + 17.5)
@@ -70,7 +83,7 @@ def main() -> None:
     base = setup.cost_overrides()  # the band, the angle, S = 100, 5..16 control points
     gen = dict(generations=a.generations, n_init=setup.n_init)
     modes = {}
-    for mode in ("paper", "safe"):
+    for mode in a.modes:
         cost, ga = MODES[mode]
         modes[f"{mode} (λ={ga.offspring_pairs})"] = (cost.replace(**base), ga.replace(**gen))
     results: dict[str, list[tuple[jaxpath.Result, float]]] = {}
@@ -105,7 +118,8 @@ def main() -> None:
     if a.json:  # strict JSON: a mode without a dense-feasible path has no excess length
         print(json.dumps(_finite_or_none(report), indent=2, allow_nan=False))
         return
-    print(f"2 x {a.runs} runs x {a.generations} generations; reference path {ref:.2f} "
+    print(f"{setup.name} (seed {setup.seed}): 2 x {a.runs} runs x {a.generations} "
+          f"generations; reference path {ref:.2f} "
           f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f})")
     print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'safe':>6s} {'excess len':>11s} "
           f"{'first s':>8s} {'warm s':>7s}")
