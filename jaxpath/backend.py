@@ -135,7 +135,7 @@ class Program:
         entry = self._entry(args, static)
         if entry is None:
             return self.jitted.lower(*args, **static)
-        return entry[0].lower(*jax.tree.leaves(args))
+        return entry[0].lower(*map(_placed, jax.tree.leaves(args)))
 
     def eval_shape(self, *args: Any, **static: Any) -> Any:
         entry = self._entry(args, static)
@@ -194,6 +194,17 @@ class Program:
         call.__name__ = call.__qualname__ = self._fn.__name__
         return (jax.jit(call, donate_argnums=donate, compiler_options=self._options or None),
                 out_tree, exp)
+
+
+def _placed(x: Any) -> Any:
+    """A spec without a sharding as on the default device: the saved program's call lowers
+    differently for an unplaced spec than for the committed arrays it is then called with,
+    and would compile twice (the generation scan compiled ahead, planner.evolve)."""
+    if isinstance(x, jax.ShapeDtypeStruct) and x.sharding is None:
+        device = jax.config.jax_default_device or jax.devices()[0]
+        return jax.ShapeDtypeStruct(x.shape, x.dtype, weak_type=x.weak_type,
+                                    sharding=jax.sharding.SingleDeviceSharding(device))
+    return x
 
 
 @functools.cache

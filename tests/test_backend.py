@@ -241,3 +241,22 @@ def test_a_term_from_outside_jaxpath_is_not_kept(tmp_path):
     assert backend.use_cache(tmp_path / "cache") is not None
     planner._evaluate_each(*args, config=cs.config(), batched_terrain=False)
     assert not list((tmp_path / "cache" / backend.EXPORTS).iterdir())  # its code is unseen
+
+
+def test_a_kept_program_compiled_ahead_is_the_one_its_call_uses(tmp_path):
+    # planner.evolve compiles the first scan ahead from a spec without a sharding; the
+    # saved program's call must then find it, not compile a second time.
+    from compiles import count_compiles
+
+    import jaxpath
+    from jaxpath import presets, terrain
+
+    assert backend.use_cache(tmp_path / "cache") is not None
+    t = terrain.hill(size=24, height_range=20.0, seed=5)
+    src, dst = (1.0, 1.0, float(t.height(1.0, 1.0)) + 10.0), (22.0, 22.0, 30.0)
+    gs = presets.PAPER_GA.replace(population=20, generations=3, n_init=5)
+    with count_compiles() as compiled:
+        jaxpath.run(t, src, dst, presets.PAPER_COST.replace(samples=40), gs, range(2))
+    assert list((tmp_path / "cache" / backend.EXPORTS).iterdir())  # the programs were kept
+    assert sum("_scan_runs" in name for name in compiled) == 1, compiled
+    assert sum("_init_runs" in name for name in compiled) == 1, compiled
