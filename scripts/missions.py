@@ -93,6 +93,19 @@ def failures(runs: list[dict]) -> str:
     return ", ".join(f"{k} {n}" for k, n in count.items())
 
 
+def plan(cmd: list[str], cwd: str, out: Path, name: str = "") -> tuple[dict | None, float]:
+    """Run ``jaxpath plan`` (``cmd``) from a cold process: its result.json (None, with the
+    error printed, when it failed otherwise than "no safe path") and its wall time, s."""
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    wall = time.perf_counter() - t0
+    if done.returncode not in (0, 3):
+        print(f"{name + ': ' if name else ''}failed ({done.returncode}): "
+              f"{done.stderr.strip()[-300:]}")
+        return None, wall
+    return json.loads((out / "result.json").read_text()), wall
+
+
 def peer_dem(folder: Path) -> Path:
     """Jacksboro resampled 2.5x (bilinear) as a lon/lat GeoTIFF: about 1000 x 1000 cells."""
     import rasterio
@@ -142,13 +155,9 @@ def peer(seeds: int) -> None:
                "--from", *map(str, src), "--to", *map(str, dst), "--altitude", "150",
                "--d-min", "100", "--d-max", "200", "--min-angle", "135", "--zones",
                str(zones), "--seeds", str(seeds), "--no-progress", "--out", str(out)]
-        t0 = time.perf_counter()
-        done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
-        if done.returncode not in (0, 3):
-            print(f"failed ({done.returncode}): {done.stderr.strip()[-300:]}")
+        meta, wall = plan(cmd, tmp, out)
+        if meta is None:
             return
-        meta = json.loads((out / "result.json").read_text())
     safe = [r for r in meta["runs"] if r["safe"]]
     straight = float(np.linalg.norm(b - a))
     line = (f"peer scenario ({terrain.shape[0]} x {terrain.shape[1]} cells, six cylinders, band "
@@ -195,13 +204,9 @@ def main() -> None:
                 cmd += ["--generations", str(args.generations)]
             if args.zones:
                 cmd += ["--zones", str(zones_file(Path(tmp), src, dst, georef))]
-            t0 = time.perf_counter()
-            done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-            wall = time.perf_counter() - t0
-            if done.returncode not in (0, 3):
-                print(f"{name}: failed ({done.returncode}): {done.stderr.strip()[-300:]}")
+            meta, wall = plan(cmd, tmp, out, name)
+            if meta is None:
                 continue
-            meta = json.loads((out / "result.json").read_text())
         runs = meta["runs"]
         safe = [r for r in runs if r["safe"]]
         a = georef.from_lonlat(src[1], src[0])
