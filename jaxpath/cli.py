@@ -646,15 +646,17 @@ def _read_zones(plan: dict[str, Any], setup, source, destination) -> list[Any]:
 def _check_endpoints_in_band(terrain, source, destination, cs, metres: bool) -> None:
     """A CLIError when an endpoint flies outside the clearance band: no path from it can be
     safe, so refuse before any compiled work (the library only warns)."""
+    from jaxpath.planner import endpoints_outside_band
+
     unit = " m" if metres else ""
-    for name, p in (("source", source), ("destination", destination)):
-        above = float(p[2]) - float(terrain.height(p[0], p[1]))
-        if not cs.d_min <= above <= cs.d_max:
-            raise CLIError(
-                f"the {name} flies {above:.4g}{unit} above the ground, outside the clearance "
-                f"band [{cs.d_min:g}, {cs.d_max:g}]{unit} (--d-min, --d-max): no path from it "
-                "can be safe; give it an altitude in the band (--altitude, or Z/ALT) or widen "
-                "the band")
+    outside = endpoints_outside_band(terrain, source, destination, cs)
+    if outside:
+        name, above = outside[0]
+        raise CLIError(
+            f"the {name} flies {above:.4g}{unit} above the ground, outside the clearance "
+            f"band [{cs.d_min:g}, {cs.d_max:g}]{unit} (--d-min, --d-max): no path from it "
+            "can be safe; give it an altitude in the band (--altitude, or Z/ALT) or widen "
+            "the band")
 
 
 def _zone_text(zone, georef) -> str:

@@ -180,19 +180,30 @@ def _check_endpoint(name: str, p, terrain: Terrain) -> np.ndarray:
     return arr.astype(np.float32)
 
 
-def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
-                          cs: CostSettings, stacklevel: int) -> None:
-    """Warn when an endpoint's height above the ground under it lies outside the band (of
-    any terrain in a batch): then no path is feasible."""
-    for name, p in (("source", src), ("destination", dst)):
+def endpoints_outside_band(terrain: Terrain, source, destination,
+                           cs: CostSettings) -> list[tuple[str, float]]:
+    """``[(name, height above the ground), ...]`` of the endpoints ("source",
+    "destination") whose height above the ground under them lies outside the band
+    ``[cs.d_min, cs.d_max]`` on some terrain of a batch: no path from them can be feasible."""
+    out = []
+    for name, p in (("source", source), ("destination", destination)):
         for t in _each(terrain):
             above = float(p[2]) - float(t.height(p[0], p[1]))
             if not cs.d_min <= above <= cs.d_max:
-                warnings.warn(
-                    f"{name}={tuple(float(v) for v in p)} is {above:.3f} above the ground, "
-                    f"outside the clearance band [d_min={cs.d_min}, d_max={cs.d_max}]: no "
-                    "path from it can be feasible", stacklevel=stacklevel)
+                out.append((name, above))
                 break
+    return out
+
+
+def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
+                          cs: CostSettings, stacklevel: int) -> None:
+    """Warn when an endpoint lies outside the band (:func:`endpoints_outside_band`)."""
+    points = {"source": src, "destination": dst}
+    for name, above in endpoints_outside_band(terrain, src, dst, cs):
+        warnings.warn(
+            f"{name}={tuple(float(v) for v in points[name])} is {above:.3f} above the ground, "
+            f"outside the clearance band [d_min={cs.d_min}, d_max={cs.d_max}]: no "
+            "path from it can be feasible", stacklevel=stacklevel)
 
 
 @dataclasses.dataclass(frozen=True)

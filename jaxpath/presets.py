@@ -546,16 +546,19 @@ def _floor(terrain, x: np.ndarray, y: np.ndarray, lo: float, r: int) -> np.ndarr
 
 
 def band_heights(terrain, xy, z_first: float, z_last: float, lo: float, hi: float, *,
-                 neighbourhood: int = 1, rounds: int | None = None) -> np.ndarray:
-    """``(n,)`` control-point heights for the plan positions ``xy`` ``(n, 2)`` (the first and
-    the last heights given) whose clamped cubic B-spline flies between ``lo`` and ``hi``
-    above the ground, and ``lo`` from the grid points within ``neighbourhood + 1`` cells.
+                 neighbourhood: int = 1, rounds: int | None = None
+                 ) -> tuple[np.ndarray, float]:
+    """``(heights (n,), worst)``: control-point heights for the plan positions ``xy``
+    ``(n, 2)`` (the first and the last heights given) whose clamped cubic B-spline flies
+    between ``lo`` and ``hi`` above the ground, and ``lo`` from the grid points within
+    ``neighbourhood + 1`` cells.
 
     Weighted least squares to the middle of that range on a dense curve (40 samples a
     control point); samples outside it get 4x the weight and a target moved a quarter of
     the range inside, for ``rounds`` (default :data:`SEED_FIT_ROUNDS`) rounds or until none
     is outside. Where no heights fit (ground steeper than the points can follow), the last
-    fit, the least violating found, is returned.
+    fit, the least violating found, is returned; ``worst`` is its largest excess outside
+    the range on the dense curve, metres (0 where it fits).
     """
     xy = np.asarray(xy, np.float64)
     n = len(xy)
