@@ -18,7 +18,7 @@ them. For a path ``c(u) = (x, y, z)(u)``, ``u`` in [0, 1], its height above the 
 A path is *certified* when the smallest sampled height minus the bound is at least ``d_min``
 and the largest plus the bound at most ``d_max``: then every point of the curve, not only
 the samples, flies inside the band (and above the ground). The sample count is chosen per
-batch so that the bound is at most ``tolerance`` (default a twentieth of the band's width),
+batch so that the bound is at most ``tolerance`` (default a hundredth of the band's width),
 from 1000 up to :data:`MAX_SAMPLES`. The count is traced: the curve is evaluated by de Boor's
 algorithm at the block's parameters, :data:`BLOCK` samples at a time, so no count compiles
 anew.
@@ -38,11 +38,13 @@ from jaxpath import spline
 from jaxpath.backend import Program
 from jaxpath.terrain import Terrain, height_at
 
-__all__ = ["MAX_SAMPLES", "Certificate", "certify", "chords", "clearance_rates",
+__all__ = ["MAX_SAMPLES", "TOLERANCE_BAND", "Certificate", "certify", "chords", "clearance_rates",
            "sample_count", "slope_bound", "speed_bounds"]
 
 MAX_SAMPLES = 1_000_000
 """Most samples per path the certificate takes (the bound grows beyond it, and is reported)."""
+TOLERANCE_BAND = 0.01
+"""The default tolerance on the bound, as a share of the band's width ``d_max - d_min``."""
 
 
 @functools.partial(jax.tree_util.register_dataclass,
@@ -209,9 +211,10 @@ def clearance_rates(terrain: Terrain, points, counts) -> np.ndarray:
 
 
 def sample_count(rates, *, d_min: float, d_max: float, tolerance: float | None = None) -> int:
-    """Samples per path for a bound of at most ``tolerance`` (default ``(d_max - d_min) /
-    20``) on paths of these :func:`clearance_rates`, from 1000 to :data:`MAX_SAMPLES`."""
-    tol = (d_max - d_min) / 20.0 if tolerance is None else float(tolerance)
+    """Samples per path for a bound of at most ``tolerance`` (default ``(d_max - d_min) *``
+    :data:`TOLERANCE_BAND`) on paths of these :func:`clearance_rates`, from 1000 to
+    :data:`MAX_SAMPLES`."""
+    tol = (d_max - d_min) * TOLERANCE_BAND if tolerance is None else float(tolerance)
     if not tol > 0:
         raise ValueError(f"tolerance={tolerance!r} must be > 0")
     need = math.ceil(float(np.max(rates, initial=0.0)) / (2.0 * tol)) + 1
@@ -226,7 +229,7 @@ def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
     terrain i).
 
     ``samples``: the curve samples to check (default: enough for a bound of at most
-    ``tolerance``, default ``(d_max - d_min) / 20``, from 1000 to :data:`MAX_SAMPLES`; the
+    ``tolerance``, default ``(d_max - d_min) / 100``, from 1000 to :data:`MAX_SAMPLES`; the
     count is traced, so any count runs the same compiled program). ``terms``: cost terms
     whose host-side ``certify(points, counts) -> (B,) bool`` is checked as well.
     """

@@ -618,11 +618,12 @@ def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarra
     return a
 
 
-def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_sat, n_dense,
-                 cert):
-    """Polish each run's best path (:func:`jaxpath.polish.polish`, kept out of the no-fly
-    zones and within the flight limits of the constraint terms) and check the polished
-    paths as the GA's: certificate, dense re-check and every term at the GA's samples.
+def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, n_dense, cert, *,
+                 margin: float):
+    """Polish each run's best path (:func:`jaxpath.polish.polish` with this ``margin``, kept
+    out of the no-fly zones and within the flight limits of the constraint terms) and check
+    the polished paths as the GA's: certificate, dense re-check and every term at the GA's
+    samples.
     Returns ``(safe (B,), points, counts, dense raw, dense satisfied, certificate, raw,
     satisfied, scaled, cost)`` of the polished paths."""
     from jaxpath.costs.limits import Climb, TurnRadius
@@ -638,7 +639,7 @@ def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, dense_s
     limits = tuple(t for t in cs.terms() if t.constraint and isinstance(t, (TurnRadius, Climb)))
     q, m = polish.polish(terrain, points, counts, d_min=cs.d_min, d_max=cs.d_max,
                          steps=gs.polish_steps, neighbourhood=cs.neighbourhood,
-                         z_limits=z_limits, zones=zones, limits=limits)
+                         margin=margin, z_limits=z_limits, zones=zones, limits=limits)
     q_cert = certify(terrain, q, m, d_min=cs.d_min, d_max=cs.d_max, samples=cert.samples,
                      terms=cs.terms())
     q_raw, q_sat, _ = dense_check(terrain, q, m, cs, samples=n_dense)
@@ -667,17 +668,19 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     raw, satisfied = state.raw[rows, b], state.satisfied[rows, b]
     scaled, cost = state.scaled[rows, b], state.cost[rows, b].astype(np.float64)
     kept = np.zeros(rows.size, bool)
-    if inputs.ga_settings.polish_steps:
-        # A polished path replaces the GA's where it is safe and its objectives (the
-        # length; a coverage, a soft sight) are no worse, or where the GA's is not safe.
+    for share in polish.PASSES_BAND if inputs.ga_settings.polish_steps else ():
+        # Each pass starts from the last kept path; a polished path replaces it where it is
+        # safe and its objectives (the length; a coverage, a soft sight) are no worse, or
+        # where the kept one is not safe.
         safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = _polish_best(
-            inputs, points, counts, dense_sat, n_dense, cert)
+            inputs, points, counts, n_dense, cert, margin=share * (cs.d_max - cs.d_min))
         was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
         better = _objectives(e_scaled, terms) <= _objectives(scaled, terms) + 1e-9
-        kept = safe & (better | ~was_safe)
+        now = safe & (better | ~was_safe)
+        kept |= now
 
-        def pick(new, old):
-            k = kept.reshape(-1, *([1] * (np.ndim(old) - 1)))
+        def pick(new, old, now=now):
+            k = now.reshape(-1, *([1] * (np.ndim(old) - 1)))
             return np.where(k, np.asarray(new).astype(np.asarray(old).dtype), old)
 
         points, counts = pick(q, points), pick(m, counts)

@@ -70,7 +70,7 @@ from jaxpath.costs.zones import depth
 from jaxpath.terrain import Terrain, grid_coords, height_at
 from jaxpath.zones import ZoneArrays
 
-__all__ = ["LIMIT_MARGIN", "LR_CELLS", "MARGIN_BAND", "SAMPLES_PER_CELL", "WEIGHT",
+__all__ = ["LIMIT_MARGIN", "LR_CELLS", "MARGIN_BAND", "PASSES_BAND", "SAMPLES_PER_CELL", "WEIGHT",
            "curve_length", "limit_sample_count", "polish", "polish_samples"]
 
 SAMPLES_PER_CELL = 4
@@ -86,10 +86,16 @@ the polished paths 0.4-0.8% longer than the reference, 1e4 0.7-1.0%)."""
 LR_CELLS = 0.25
 """Default Adam learning rate, in grid cells (the smaller spacing)."""
 MARGIN_BAND = 0.1
-"""Default margin on each side, as a fraction of the band ``d_max - d_min``: twice the
+"""Default margin on each side, as a fraction of the band ``d_max - d_min``: ten times the
 certificate's default tolerance, so that the accepted iterates (at least half the margin
-inside) keep the certificate's bound from the band (with a twentieth, polished paths on
-Jacksboro ended 3 m inside it and failed the certificate)."""
+inside) keep well clear of the band's edges where the GA's path is rough (with a
+twentieth, 5, 7 and 4 of 8 polished paths on the Jacksboro missions were certified)."""
+PASSES_BAND = (MARGIN_BAND, 0.03)
+"""The margins, as shares of the band, of the polish passes :func:`jaxpath.run` makes, each
+from the last safe path: the first keeps a wide margin, the second brings the path nearer
+the band's edges once it is smooth (``python scripts/quality.py --runs 8 --modes safe``:
+mean excess over the reference +0.65% after the first pass, +0.04% after both, on terrain 2;
+the margin is traced, so the second pass compiles nothing)."""
 LIMIT_MARGIN = 0.1
 """The flight limits' margin, a share of each limit: the penalty aims at a turn radius of
 ``(1 + LIMIT_MARGIN) r`` and angles within ``(1 - LIMIT_MARGIN) a``; an iterate counts where

@@ -11,7 +11,7 @@ from scipy.interpolate import BSpline, RegularGridInterpolator
 
 import jaxpath
 from jaxpath import spline
-from jaxpath.certify import certify, slope_bound, speed_bounds
+from jaxpath.certify import TOLERANCE_BAND, certify, slope_bound, speed_bounds
 
 N_MAX = 8
 
@@ -139,7 +139,7 @@ def test_a_step_is_caught_and_a_clear_path_is_certified():
     cert = certify(t, pts, counts, d_min=2.0, d_max=30.0)
     assert cert.certified.tolist() == [True, False]
     np.testing.assert_allclose(cert.clearance_min, [4.0, 1.0], atol=1e-4)
-    assert (cert.bound <= (30.0 - 2.0) / 20.0 + 1e-9).all()  # the default tolerance held
+    assert (cert.bound <= TOLERANCE_BAND * (30.0 - 2.0) + 1e-9).all()  # the default held
 
 
 def test_the_planner_reports_safe_only_for_certified_paths():

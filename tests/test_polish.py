@@ -111,8 +111,8 @@ def test_a_batch_of_terrains_polishes_each_path_on_its_own():
 
 
 def test_polished_plans_are_certified_and_near_the_shortest_feasible_path(planned):
-    # Measured (jaxlib 0.10, CPU): reference 44.53 (43.00 in the band alone, straight 40);
-    # GA 45.16..45.68 (+1.4..2.6%); polished 44.69..44.86 (+0.4..0.8%).
+    # Measured (jaxlib 0.10, CPU): reference 44.53 (straight 40); GA 45.16..45.69
+    # (+1.4..2.6%); polished with the default margin (a tenth of the band) 45.16..45.30.
     r, ref = planned
     assert r.safe.all()
     q, m = polish(BUMP, r.best_points, r.best_counts, d_min=D_MIN, d_max=D_MAX,
@@ -138,7 +138,9 @@ def test_the_planner_keeps_a_polished_path_only_where_it_is_safe_and_no_longer(p
     assert p.polished.all() and p.safe.all()
     ga, polished = curve_length(r.best_points, r.best_counts), curve_length(p.best_points,
                                                                           p.best_counts)
-    assert (polished <= ga).all() and (polished <= 1.03 * ref.length).all()
+    # The second pass, at a smaller margin, brings them within half a per cent of the
+    # reference (measured 44.63..44.66, +0.23..0.29%; after the first pass alone +1.4..1.7%).
+    assert (polished <= ga).all() and (polished <= 1.005 * ref.length).all(), polished
     # Never less safe than its input: on the wall no polish is safe, so none is kept.
     wall = np.zeros((SIZE, SIZE), np.float32)
     wall[:, 22:26] = 80.0
