@@ -1355,6 +1355,12 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         cs = cs.replace(extra_terms=cs.extra_terms + (term,),
                         **{k: v for k, v in grow.items() if k not in user_set})
     cs = cs.replace(extra_terms=cs.extra_terms + _limit_terms(plan))
+    from jaxpath.reach import turn_radius_refusal
+
+    why = turn_radius_refusal(terrain, source, destination, cs, zones,
+                              unit=" m" if setup.georef is not None else "")
+    if why:
+        raise CLIError(f"{why}; give a smaller --min-turn-radius")
     gs = GASettings(**values["ga"])
     gs.check(cs)
     seeds = np.arange(plan["first_seed"], plan["first_seed"] + plan["seeds"])

@@ -36,8 +36,10 @@ from jaxpath.certify import certify, clearance_rates, sample_count
 from jaxpath.costs import CostSettings, check_population, evaluate_population
 from jaxpath.ga import Config, GASettings, GAState, Problem, Records
 from jaxpath.mission import Mission, box
+from jaxpath.reach import turn_radius_refusal
 from jaxpath.result import Result
 from jaxpath.terrain import Terrain
+from jaxpath.zones import unpack
 
 try:  # jax >= 0.6
     from jax import shard_map as _shard_map
@@ -195,6 +197,21 @@ def endpoints_outside_band(terrain: Terrain, source, destination,
     return out
 
 
+def _warn_if_no_turn_radius_fits(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
+                                 cs: CostSettings, stacklevel: int) -> None:
+    """Warn when no path can meet the turn radius (:func:`jaxpath.reach.turn_radius_refusal`,
+    with the zones of the no-fly constraint terms)."""
+    from jaxpath.costs.zones import NoFly
+
+    zones = [z for t in cs.terms() if t.constraint and isinstance(t, NoFly)
+             for z in unpack(t.zones)]
+    for t in _each(terrain):
+        why = turn_radius_refusal(t, src, dst, cs, zones)
+        if why:
+            warnings.warn(why, stacklevel=stacklevel)
+            return
+
+
 def _warn_if_outside_band(terrain: Terrain, src: np.ndarray, dst: np.ndarray,
                           cs: CostSettings, stacklevel: int) -> None:
     """Warn when an endpoint lies outside the band (:func:`endpoints_outside_band`)."""
@@ -249,7 +266,8 @@ def check_inputs(terrain: Terrain, source, destination, cost_settings: CostSetti
                  ga_settings: GASettings, seeds, strategies=None, *,
                  stacklevel: int = 3, initial_paths=None) -> Inputs:
     """Validate a run's inputs on the host, before any compiled work (a ``ValueError``
-    naming the bad value; a warning where an endpoint lies outside the band).
+    naming the bad value; a warning where an endpoint lies outside the band or no path
+    can meet the turn radius, :func:`jaxpath.reach.turn_radius_refusal`).
 
     ``initial_paths``: optional paths placed first in every run's initial population, each
     ``(n, 3)`` control points (``min_points <= n <= max_points``) from the source to the
@@ -273,6 +291,7 @@ def check_inputs(terrain: Terrain, source, destination, cost_settings: CostSetti
         raise ValueError(f"source={tuple(src.tolist())} and destination coincide: there is "
                          "no path to plan")
     _warn_if_outside_band(terrain, src, dst, cs, stacklevel=stacklevel + 1)
+    _warn_if_no_turn_radius_fits(terrain, src, dst, cs, stacklevel=stacklevel + 1)
     initial = None if initial_paths is None else _pack_initial(initial_paths, src, dst, cs, gs)
     return Inputs(terrain=terrain, mission=cs.mission(src, dst), seeds=seeds,
                   strategies=strat, cost_settings=cs, ga_settings=gs, initial=initial)

@@ -363,3 +363,28 @@ def test_a_narrow_band_on_a_terrain_file_gets_its_fitted_margin(mission, capsys)
     assert cli.main(["plan", "--terrain", str(mission["dem"]), "--d-min", "1", "--d-max", "3",
                      "--altitude", "2", "--dry-run"]) == 0
     assert "\nmargin = 0.2\n" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("radius", [2000, 5000])
+def test_a_turn_radius_no_path_could_meet_is_refused(mission, tmp_path, radius):
+    # The terrain is 960 m a side and the band's heights span 310..546 m, so a path turning
+    # no tighter than 2000 m cannot wind: it is at most 787 m long between the endpoints
+    # 782 m apart (2 R asin(d / 2 R)), less than going round the 90 m tower (803 m). At
+    # 1000 m it could be 803.0 m long, and the mission is not refused.
+    out = tmp_path / "o"
+    rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
+                        "--d-min", 10, "--d-max", 150, "--altitude", 60,
+                        "--zones", mission["zones"], "--min-turn-radius", radius,
+                        "--out", out])
+    assert rc == 2, err
+    assert (f"no path can keep a turn radius of {radius} m or more here" in err
+            and "going round no-fly zone 1 (radius 90 m) takes at least" in err
+            and "give a smaller --min-turn-radius" in err and err.count("\n") == 1), err
+    assert not out.exists()
+
+
+def _ends(mission) -> list[float]:
+    """``--from LAT LON --to LAT LON`` of the fixture's mission, as its command line."""
+    src = _lonlat(E0 + 3.5 * CELL, N0 - 16.5 * CELL)
+    dst = _lonlat(E0 + 29.5 * CELL, N0 - 16.5 * CELL)
+    return [src[1], src[0], "--to", dst[1], dst[0]]
