@@ -462,7 +462,8 @@ def _plan_options() -> list[_Option]:
                 "whole terrain): a short mission on a large DEM copies, reduces and "
                 "certifies less", {"metavar": "M"}),
         _Option("altitude", ("--altitude",), _number(float),
-                "height above the ground of an endpoint given without Z (default 15)",
+                "height above the ground of an endpoint given without Z (default: the band's "
+                "middle, (d_min + d_max) / 2, on a terrain file; 15 on a generated one)",
                 {"metavar": "FLOAT"}),
         _Option("mode", ("--mode",), _mode, _mode_help(), {"metavar": "safe|paper"}),
         _Option("zones", ("--zones",), str,
@@ -593,7 +594,7 @@ _GENERATED = ("hill", "midpoint")
 def _endpoint(name: str, given: Sequence[float] | None, default: tuple[float, float, float],
               terrain, altitude: float) -> tuple[float, float, float]:
     if given is None:
-        return default
+        given = default[:2]  # the setup's corner, at this altitude
     if len(given) not in (2, 3) or not all(math.isfinite(v) for v in given):
         raise CLIError(f"--{name} needs 2 or 3 finite numbers (X Y [Z]), got {list(given)}")
     x, y = float(given[0]), float(given[1])
@@ -1253,7 +1254,19 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
 
     setup = _plan_setup(plan)  # the terrain, its default endpoints and its setup's overrides
     terrain = setup.terrain
+    # Precedence: the mode's presets < the terrain setup's overrides < --config < flags.
+    mode_cost, mode_ga = setup.settings(plan["mode"])
+    values: dict[str, dict[str, Any]] = {"cost": _fields_of(mode_cost),
+                                         "ga": _fields_of(mode_ga)}
+    for section in ("cost", "ga"):
+        values[section].update(config[section])
+    for f in fields:
+        if f.dest in given:
+            values[f.section][f.name] = f.parse(given[f.dest])
+    is_file = plan["terrain"] not in _GENERATED
     altitude = setup.altitude
+    if is_file and plan["altitude"] is None:  # on a DEM the endpoints fly mid-band
+        altitude = 0.5 * (values["cost"]["d_min"] + values["cost"]["d_max"])
     if exports and setup.georef is None:
         raise CLIError("--export needs a georeferenced terrain (a GeoTIFF or .hgt with a "
                        "coordinate system, or an .npz with longitudes and latitudes): an "
@@ -1273,18 +1286,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                                min(source[1], destination[1]) - m,
                                max(source[1], destination[1]) + m)
 
-    # Precedence: the mode's presets < the terrain setup's overrides < --config < flags.
-    mode_cost, mode_ga = setup.settings(plan["mode"])
-    values: dict[str, dict[str, Any]] = {"cost": _fields_of(mode_cost),
-                                         "ga": _fields_of(mode_ga)}
-    for section in ("cost", "ga"):
-        values[section].update(config[section])
-    for f in fields:
-        if f.dest in given:
-            values[f.section][f.name] = f.parse(given[f.dest])
     # On a terrain file, samples, capacity and margin follow the mission unless the user
     # set them (the paper's generated terrains keep their setups' numbers).
-    is_file = plan["terrain"] not in _GENERATED
     user_set = set(config["cost"]) | {f.name for f in fields
                                       if f.section == "cost" and f.dest in given}
     c = values["cost"]

@@ -388,3 +388,16 @@ def _ends(mission) -> list[float]:
     src = _lonlat(E0 + 3.5 * CELL, N0 - 16.5 * CELL)
     dst = _lonlat(E0 + 29.5 * CELL, N0 - 16.5 * CELL)
     return [src[1], src[0], "--to", dst[1], dst[0]]
+
+
+def test_endpoints_without_an_altitude_fly_mid_band_on_a_dem(mission, tmp_path):
+    # At the old default of 15 m the band 30..150 m refused the source; mid-band (90 m) it
+    # passes that check and reaches the next one, the turn radius no path can meet.
+    rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
+                        "--d-min", 30, "--d-max", 150, "--zones", mission["zones"],
+                        "--min-turn-radius", 5000, "--out", tmp_path / "o"])
+    assert rc == 2 and "no path can keep a turn radius of 5000 m" in err, err
+    rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
+                        "--d-min", 30, "--d-max", 150, "--altitude", 15,
+                        "--out", tmp_path / "o"])
+    assert rc == 2 and "the source flies 15 m above the ground" in err, err
