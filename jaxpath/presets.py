@@ -541,7 +541,9 @@ def _floor(terrain, x: np.ndarray, y: np.ndarray, lo: float, r: int) -> np.ndarr
         for i in range(-r, r + 2):
             jx = np.clip(base_x + i, 0, nx - 1)
             flat2 = (x - (ox + jx * dx)) ** 2 + (y - (oy + jy * dy)) ** 2
-            out = np.maximum(out, h[jy, jx] + np.sqrt(np.maximum(lo * lo - flat2, 0.0)))
+            # A grid point more than lo away in plan is lo away at any height.
+            out = np.where(flat2 < lo * lo, np.maximum(
+                out, h[jy, jx] + np.sqrt(np.maximum(lo * lo - flat2, 0.0))), out)
     return out
 
 

@@ -229,3 +229,24 @@ def test_seed_paths_keep_the_detours_that_are_not_much_longer():
     np.testing.assert_array_equal(kept[0], every[0])
     np.testing.assert_array_equal(kept[1], every[2])
     assert all(p[:, 1].max() > 26.0 + 6.0 for p in kept)  # both pass north of the disc
+
+
+def test_band_heights_on_wide_cells_keep_only_the_grid_points_within_reach():
+    """Cells of 1 km and d_min 50 m: a 900 m peak one cell beside the line is 1 km away in
+    plan, so it does not lift the path (a floor at its height would leave no band); the
+    heights fit the band over flat ground, checked on the dense curve with a NumPy loop
+    over every grid point (3-D distance) and scipy's bilinear ground."""
+    h = np.zeros((9, 9))
+    h[5, 4] = 900.0  # one grid point, next to the line y = 4 km
+    t = jaxpath.Terrain.from_array(h, spacing=1000.0)
+    xy = np.column_stack([np.linspace(500.0, 7500.0, 12), np.full(12, 4000.0)])
+    z, worst = presets.band_heights(t, xy, 150.0, 150.0, 50.0, 250.0)
+    assert worst == 0.0
+    c = spline.basis_matrix(12, 480) @ np.column_stack([xy, z])
+    axis = np.arange(9) * 1000.0
+    ground = RegularGridInterpolator((axis, axis), h)(c[:, [1, 0]])
+    assert ((c[:, 2] - ground >= 50.0 - 1e-6) & (c[:, 2] - ground <= 250.0 + 1e-6)).all()
+    gy, gx = np.mgrid[0:9, 0:9] * 1000.0
+    grid = np.column_stack([gx.ravel(), gy.ravel(), h.ravel()])
+    near = np.array([np.linalg.norm(grid - p, axis=1).min() for p in c])
+    assert (near >= 50.0 - 1e-6).all()
