@@ -66,6 +66,9 @@ def around_disc(a: Sequence[float], b: Sequence[float], centre: Sequence[float],
     if np.linalg.norm(a + t * ab - c) >= radius:
         return float(np.linalg.norm(ab))
     da, db = float(np.linalg.norm(a - c)), float(np.linalg.norm(b - c))
+    if min(da, db) <= radius:
+        raise ValueError(f"around_disc: an end lies in the disc (centre {tuple(c)}, radius "
+                         f"{radius})")
     ua, ub = (a - c) / da, (b - c) / db
     angle = math.acos(float(np.clip(np.dot(ua, ub), -1.0, 1.0)))  # at the centre, a to b
     arc = angle - math.acos(radius / da) - math.acos(radius / db)
@@ -110,8 +113,10 @@ def turn_radius_refusal(terrain: Terrain, source: Sequence[float],
     dz = float(b[2] - a[2])
     needs = []
     for i, z in enumerate(zones):
+        # An endpoint in a zone leaves no safe path at all: refused on its own, elsewhere.
         blocks = isinstance(z, Cylinder) and (z.floor is None or z.floor <= z_lo) and (
-            z.ceiling is None or z.ceiling >= z_hi)
+            z.ceiling is None or z.ceiling >= z_hi) and min(
+            math.dist(a[:2], z.centre), math.dist(b[:2], z.centre)) > z.radius
         if blocks:
             plan = around_disc(a, b, z.centre, z.radius)
             needs.append((math.hypot(plan, dz), f"going round no-fly zone {i + 1} (radius "

@@ -130,3 +130,11 @@ def test_the_library_warns_before_any_compiled_work():
     cs = _cs(TurnRadius(min_radius=1000.0), no_fly([TOWER]))
     with pytest.warns(UserWarning, match="no path can keep a turn radius of 1000 or more"):
         check_inputs(FLAT, SRC, DST, cs, jaxpath.GASettings(), seeds=[0])
+
+
+def test_a_zone_over_an_endpoint_is_left_to_its_own_check():
+    with pytest.raises(ValueError, match="an end lies in the disc"):
+        around_disc(SRC, DST, (100.0, 500.0), 50.0)
+    over = Cylinder(centre=(100.0, 500.0), radius=50.0)
+    assert turn_radius_refusal(FLAT, SRC, DST, _cs(TurnRadius(min_radius=1000.0)),
+                               [over]) is None
