@@ -1489,7 +1489,9 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"best of {seeds.size} run(s): seed {int(result.seeds[best])} "
         f"(strategy {jaxpath.STRATEGIES[int(result.strategies[best])]})",
         f"  feasible: {_yes(result.feasible[best])} at the GA's S={cs.samples} samples"
-        + (f" (its band narrowed by the {cs.margin:g}{unit} margin)" if cs.margin else "")
+        + (f" (its band narrowed by the {cs.margin:g}{unit} margin"
+           + ("; polished, so nearer the band's edges" if result.polished[best] else "")
+           + ")" if cs.margin else "")
         + f", {_yes(result.dense_feasible[best])} on the dense check ({result.dense_samples} "
         "samples, the true band)",
         f"  {length}{len(ctrl)} control points, cost {result.best_cost[best]:.5f}",
@@ -1500,7 +1502,9 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         f"{cs.d_max:g}]{unit}): "
         f"{'certified' if cert.certified[best] else 'not certified'}",
         f"  runs: {n_feas}/{seeds.size} feasible at the GA's samples, {n_dense}/{seeds.size} "
-        f"on the dense check, {n_safe}/{seeds.size} certified (safe)",
+        f"on the dense check, {n_safe}/{seeds.size} certified (safe)"
+        + (f", {int(result.polished.sum())}/{seeds.size} polished" if result.polished.any()
+           else ""),
         f"  wall time {result.wall_s:.1f} s (compilation included)",
     ]
     if sweep is not None:

@@ -401,3 +401,15 @@ def test_endpoints_without_an_altitude_fly_mid_band_on_a_dem(mission, tmp_path):
                         "--d-min", 30, "--d-max", 150, "--altitude", 15,
                         "--out", tmp_path / "o"])
     assert rc == 2 and "the source flies 15 m above the ground" in err, err
+
+
+def test_the_summary_says_which_runs_the_polish_moved(mission):
+    runs = json.loads((mission["out"] / "result.json").read_text())["runs"]
+    n = sum(r["polished"] for r in runs)
+    assert n > 0  # the safe mode polishes; a polished path may leave the GA's narrowed band
+    lines = mission["stdout"].splitlines()
+    assert f", {n}/{len(runs)} polished" in next(s for s in lines if "  runs: " in s)
+    best = next(s for s in lines if s.startswith("  feasible: "))
+    assert ("polished, so nearer the band's edges" in best) == any(
+        r["polished"] for r in runs if r["seed"] == int(re.search(
+            r"best of \d+ run\(s\): seed (\d+)", mission["stdout"]).group(1)))
