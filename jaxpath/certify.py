@@ -229,9 +229,10 @@ def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
     terrain i).
 
     ``samples``: the curve samples to check (default: enough for a bound of at most
-    ``tolerance``, default ``(d_max - d_min) / 100``, from 1000 to :data:`MAX_SAMPLES`; the
-    count is traced, so any count runs the same compiled program). ``terms``: cost terms
-    whose host-side ``certify(points, counts) -> (B,) bool`` is checked as well.
+    ``tolerance``, default ``(d_max - d_min) *`` :data:`TOLERANCE_BAND`, from 1000 to
+    :data:`MAX_SAMPLES`; the count is traced, so any count runs the same compiled
+    program). ``terms``: cost terms whose host-side ``certify(points, counts) -> (B,)
+    bool`` is checked as well.
     """
     points = np.asarray(points, np.float32)
     counts = np.asarray(counts, np.int32)

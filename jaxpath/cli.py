@@ -407,7 +407,7 @@ def _mode_help() -> str:
             f"{g.mutation_rate} with smooth rate {g.smooth_rate}, {g.ranking} ranking, a "
             f"{c.margin} margin inside the band (a tenth of the band on terrain files), curve "
             f"samples at most {c.max_step_cells:g} cells apart, each run's best path polished "
-            f"({g.polish_steps} steps); or 'paper'{default['paper']}: "
+            f"(two passes of {g.polish_steps} steps); or 'paper'{default['paper']}: "
             "jaxpath.presets.PAPER_COST and PAPER_GA, the paper's steady-state GA (the "
             "library's defaults). The terrain's setup, the config and the settings flags "
             "override either; the settings below show both modes' defaults")
@@ -1265,8 +1265,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
             values[f.section][f.name] = f.parse(given[f.dest])
     is_file = plan["terrain"] not in _GENERATED
     altitude = setup.altitude
-    if is_file and plan["altitude"] is None:  # on a DEM the endpoints fly mid-band
-        altitude = 0.5 * (values["cost"]["d_min"] + values["cost"]["d_max"])
+    d_min, d_max = values["cost"]["d_min"], values["cost"]["d_max"]
+    if is_file and plan["altitude"] is None and 0 < d_min < d_max:
+        altitude = 0.5 * (d_min + d_max)  # on a DEM the endpoints fly mid-band (a bad
+        # band keeps the setup's altitude, and CostSettings names it below)
     if exports and setup.georef is None:
         raise CLIError("--export needs a georeferenced terrain (a GeoTIFF or .hgt with a "
                        "coordinate system, or an .npz with longitudes and latitudes): an "
@@ -1363,7 +1365,10 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     why = turn_radius_refusal(terrain, source, destination, cs, zones,
                               unit=" m" if setup.georef is not None else "")
     if why:
-        raise CLIError(f"{why}; give a smaller --min-turn-radius")
+        more = [f for f, given in (("a larger --max-climb", plan["max_climb"]),
+                                   ("a wider --corridor", plan["corridor"])) if given is not None]
+        raise CLIError(f"{why}; give a smaller --min-turn-radius"
+                       + "".join(f" or {m}" for m in more))
     gs = GASettings(**values["ga"])
     gs.check(cs)
     seeds = np.arange(plan["first_seed"], plan["first_seed"] + plan["seeds"])

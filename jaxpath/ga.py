@@ -115,9 +115,10 @@ class GASettings:
         (default, the paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's
         rule: a feasible path beats every infeasible one; infeasible paths compare by their
         weighted, bound-normalised constraint violation, feasible ones by cost).
-      polish_steps: gradient steps of the local polish of each run's best path after the
-        GA (:mod:`jaxpath.polish`; 0, the paper: none; static). A polished path replaces
-        the GA's only where it is safe and no longer.
+      polish_steps: gradient steps of each pass of the local polish of each run's best
+        path after the GA (:mod:`jaxpath.polish`, two passes at the margins of
+        :data:`jaxpath.polish.PASSES_BAND`; 0, the paper: none; static). A polished path
+        replaces the kept one only where it is safe and no longer.
 
     Example:
       >>> GASettings(population=50, generations=100).tournament

@@ -204,7 +204,7 @@ def _warn_if_no_turn_radius_fits(terrain: Terrain, src: np.ndarray, dst: np.ndar
     from jaxpath.costs.zones import NoFly
 
     zones = [z for t in cs.terms() if t.constraint and isinstance(t, NoFly)
-             for z in unpack(t.zones)]
+             for z in unpack(t.zones)]  # every term's, in one list
     for t in _each(terrain):
         why = turn_radius_refusal(t, src, dst, cs, zones)
         if why:
@@ -237,7 +237,7 @@ class Inputs:
 
 
 def _pack_initial(paths, src: np.ndarray, dst: np.ndarray, cs: CostSettings,
-                  gs: GASettings) -> tuple[np.ndarray, np.ndarray]:
+                  gs: GASettings, terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
     """Given initial paths (each ``(n_i, 3)`` control points from the source to the
     destination) padded like the GA's: ``(points (K, max_points, 3) float32, counts (K,))``."""
     paths = [np.asarray(p, np.float64) for p in paths]
@@ -252,6 +252,14 @@ def _pack_initial(paths, src: np.ndarray, dst: np.ndarray, cs: CostSettings,
                              f"[min_points={cs.min_points}, max_points={cs.max_points}]")
         if not np.isfinite(p).all():
             raise ValueError(f"initial_paths[{i}] is not finite")
+        for t in _each(terrain):  # the GA keeps every control point over the terrain
+            x0, x1, y0, y1 = t.extent
+            off = np.flatnonzero((p[:, 0] < x0) | (p[:, 0] > x1) | (p[:, 1] < y0)
+                                 | (p[:, 1] > y1))
+            if off.size:
+                raise ValueError(f"initial_paths[{i}]'s control point {int(off[0])}, "
+                                 f"{p[off[0]].tolist()}, lies off the terrain (x in [{x0:g}, "
+                                 f"{x1:g}], y in [{y0:g}, {y1:g}])")
         for name, end, want in (("source", p[0], src), ("destination", p[-1], dst)):
             if not np.allclose(end, want, rtol=1e-6, atol=1e-4):
                 raise ValueError(f"initial_paths[{i}] must start at the source and end at the "
@@ -292,7 +300,8 @@ def check_inputs(terrain: Terrain, source, destination, cost_settings: CostSetti
                          "no path to plan")
     _warn_if_outside_band(terrain, src, dst, cs, stacklevel=stacklevel + 1)
     _warn_if_no_turn_radius_fits(terrain, src, dst, cs, stacklevel=stacklevel + 1)
-    initial = None if initial_paths is None else _pack_initial(initial_paths, src, dst, cs, gs)
+    initial = (None if initial_paths is None
+               else _pack_initial(initial_paths, src, dst, cs, gs, terrain))
     return Inputs(terrain=terrain, mission=cs.mission(src, dst), seeds=seeds,
                   strategies=strat, cost_settings=cs, ga_settings=gs, initial=initial)
 

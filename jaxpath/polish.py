@@ -40,7 +40,8 @@ are not the curve: **the caller keeps a polished path only where it is certified
 (:func:`jaxpath.dense_check`: the f21 between the samples and the turning, resolution, limit
 and zone constraints the objective does not see) **and is no longer than the original**
 (:func:`curve_length`), unless the original is not safe. :func:`jaxpath.run` does this for
-each run's best path when ``GASettings.polish_steps`` is set (the safe mode's 200).
+each run's best path when ``GASettings.polish_steps`` is set (the safe mode's 200), in two
+passes at the margins :data:`PASSES_BAND`.
 
 Example:
   >>> import jaxpath
@@ -92,10 +93,11 @@ inside) keep well clear of the band's edges where the GA's path is rough (with a
 twentieth, 5, 7 and 4 of 8 polished paths on the Jacksboro missions were certified)."""
 PASSES_BAND = (MARGIN_BAND, 0.03)
 """The margins, as shares of the band, of the polish passes :func:`jaxpath.run` makes, each
-from the last safe path: the first keeps a wide margin, the second brings the path nearer
-the band's edges once it is smooth (``python scripts/quality.py --runs 8 --modes safe``:
-mean excess over the reference +0.65% after the first pass, +0.04% after both, on terrain 2;
-the margin is traced, so the second pass compiles nothing)."""
+from the path the last one kept (the GA's where none was): the first keeps a wide margin,
+the second brings the path nearer the band's edges once it is smooth (``python
+scripts/quality.py --runs 40``, terrain 2: the safe mode's mean excess over the reference
++0.63% with the first pass alone, +0.04% after both; the margin is traced, so the second
+pass compiles nothing)."""
 LIMIT_MARGIN = 0.1
 """The flight limits' margin, a share of each limit: the penalty aims at a turn radius of
 ``(1 + LIMIT_MARGIN) r`` and angles within ``(1 - LIMIT_MARGIN) a``; an iterate counts where

@@ -90,8 +90,9 @@ SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
                      ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5,
                      polish_steps=200)
 """Safe mode, GA side: λ = 12 pairs a generation, insert/delete/update at rate 0.3 with
-half the mutations smoothing, feasible-first ranking, and each run's best path polished by
-200 gradient steps (:mod:`jaxpath.polish`; kept where it stays safe and gets no longer)."""
+half the mutations smoothing, feasible-first ranking, and each run's best path polished in
+two passes of 200 gradient steps (:mod:`jaxpath.polish`, a tenth then 3% of the band
+inside its edges; kept where it stays safe and gets no longer)."""
 
 PAPER_COST = CostSettings()
 """The paper's cost settings (the library's defaults)."""
@@ -448,6 +449,8 @@ def _plan_points(terrain, a: np.ndarray, b: np.ndarray, discs: np.ndarray, n: in
         route = detour_route(a, b, np.column_stack([discs[:, :2], discs[:, 2] + grow]),
                              side=side)
         xy = _along(route, n)
+        x0, x1, y0, y1 = terrain.extent  # a detour by the edge stays over the terrain
+        xy = np.clip(xy, (x0, y0), (x1, y1))
         xy[0], xy[-1] = a, b
         if not len(discs):
             break

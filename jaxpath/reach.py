@@ -9,8 +9,9 @@ a piece of the curve of length ``pi R`` spans at least ``2 R``. So in a region o
     L_max = 2 R asin(d / (2 R))      (d: the distance between its ends)
 
 long: the arc of radius ``R`` through both ends. Every safe path flies over the terrain
-(the planner keeps its control points there, so the curve stays in their convex hull) and
-inside the band, so its region is the terrain's extent times the heights
+(the planner keeps its control points there: the GA's operators and the polish clip them to
+the flight box, initial paths off the terrain are refused, and the curve stays in their
+convex hull) and inside the band, so its region is the terrain's extent times the heights
 ``[min ground + d_min, max ground + d_max]`` (narrowed by the flight box's floor and
 ceiling). When the mission forces every path to be longer than ``L_max``, no path can keep
 the radius:
@@ -40,7 +41,7 @@ import numpy as np
 
 from jaxpath.costs.settings import CostSettings
 from jaxpath.terrain import Terrain
-from jaxpath.zones import Cylinder, Zone
+from jaxpath.zones import Cylinder, Zone, ZoneArrays, unpack
 
 __all__ = ["around_disc", "longest_path", "turn_radius_refusal"]
 
@@ -60,15 +61,15 @@ def around_disc(a: Sequence[float], b: Sequence[float], centre: Sequence[float],
     """The shortest plane path from ``a`` to ``b`` (``(x, y)``, outside the disc) that keeps
     out of the open disc: the straight line where it misses the disc, else the tangent from
     each end and the arc between the tangent points."""
+    if not (_outside(a, centre, radius) and _outside(b, centre, radius)):
+        raise ValueError(f"around_disc: an end lies in the disc (centre {tuple(centre)}, "
+                         f"radius {radius})")
     a, b, c = (np.asarray(v, np.float64)[:2] for v in (a, b, centre))
     ab = b - a
     t = float(np.clip(np.dot(c - a, ab) / max(float(np.dot(ab, ab)), 1e-300), 0.0, 1.0))
     if np.linalg.norm(a + t * ab - c) >= radius:
         return float(np.linalg.norm(ab))
     da, db = float(np.linalg.norm(a - c)), float(np.linalg.norm(b - c))
-    if min(da, db) <= radius:
-        raise ValueError(f"around_disc: an end lies in the disc (centre {tuple(c)}, radius "
-                         f"{radius})")
     ua, ub = (a - c) / da, (b - c) / db
     angle = math.acos(float(np.clip(np.dot(ua, ub), -1.0, 1.0)))  # at the centre, a to b
     arc = angle - math.acos(radius / da) - math.acos(radius / db)
@@ -76,9 +77,16 @@ def around_disc(a: Sequence[float], b: Sequence[float], centre: Sequence[float],
         radius * max(arc, 0.0))
 
 
+def _outside(p: Sequence[float], centre: Sequence[float], radius: float) -> bool:
+    """Whether ``p``'s ``(x, y)`` lies outside the closed disc."""
+    d = np.asarray(p, np.float64)[:2] - np.asarray(centre, np.float64)[:2]
+    return float(np.linalg.norm(d)) > radius
+
+
 def turn_radius_refusal(terrain: Terrain, source: Sequence[float],
                         destination: Sequence[float], cs: CostSettings,
-                        zones: Sequence[Zone] = (), unit: str = "") -> str | None:
+                        zones: Sequence[Zone] | ZoneArrays = (), unit: str = ""
+                        ) -> str | None:
     """Why no path between the endpoints can meet ``cs``'s turn-radius constraint (see the
     module docstring), or None when these bounds cannot tell.
 
@@ -87,8 +95,9 @@ def turn_radius_refusal(terrain: Terrain, source: Sequence[float],
       source, destination: ``(x, y, z)``, outside the zones.
       cs: the settings; their :class:`~jaxpath.costs.limits.TurnRadius` and
         :class:`~jaxpath.costs.limits.Climb` constraint terms, band and flight box count.
-      zones: the no-fly zones the paths must keep out of (their true shapes; the buffer
-        is the GA's and is not counted).
+      zones: the no-fly zones the paths must keep out of, a list or packed
+        (:func:`jaxpath.zones.pack`; their true shapes: the buffer is the GA's and is not
+        counted).
       unit: appended to each length in the message (e.g. ``" m"``).
     """
     from jaxpath.costs.limits import Climb, TurnRadius
@@ -99,6 +108,8 @@ def turn_radius_refusal(terrain: Terrain, source: Sequence[float],
         return None
     r = max(radii)
     a, b = np.asarray(source, np.float64), np.asarray(destination, np.float64)
+    if isinstance(zones, ZoneArrays):
+        zones = unpack(zones)
     h = np.asarray(terrain.heights, np.float64)
     x0, x1, y0, y1 = terrain.extent
     z_lo, z_hi = float(h.min()) + cs.d_min, float(h.max()) + cs.d_max
@@ -112,15 +123,19 @@ def turn_radius_refusal(terrain: Terrain, source: Sequence[float],
         return None
     dz = float(b[2] - a[2])
     needs = []
-    for i, z in enumerate(zones):
-        # An endpoint in a zone leaves no safe path at all: refused on its own, elsewhere.
-        blocks = isinstance(z, Cylinder) and (z.floor is None or z.floor <= z_lo) and (
-            z.ceiling is None or z.ceiling >= z_hi) and min(
-            math.dist(a[:2], z.centre), math.dist(b[:2], z.centre)) > z.radius
+    for z in zones:
+        # A zone blocks every height of the band when its floor lies below them all and
+        # its ceiling above (at a floor of exactly z_lo a path may fly under it). An
+        # endpoint in a zone leaves no safe path at all: refused on its own, elsewhere.
+        blocks = isinstance(z, Cylinder) and (z.floor is None or z.floor < z_lo) and (
+            z.ceiling is None or z.ceiling > z_hi) and _outside(a, z.centre, z.radius) and (
+            _outside(b, z.centre, z.radius))
         if blocks:
             plan = around_disc(a, b, z.centre, z.radius)
-            needs.append((math.hypot(plan, dz), f"going round no-fly zone {i + 1} (radius "
-                                                f"{z.radius:g}{unit}) takes at least"))
+            cx, cy = z.centre
+            needs.append((math.hypot(plan, dz),
+                          f"going round the no-fly cylinder of radius {z.radius:g}{unit} at "
+                          f"({cx:.6g}, {cy:.6g}) takes at least"))
     for t in terms:
         if isinstance(t, Climb) and dz:
             deg = t.max_climb_deg if dz > 0 else (t.max_descent_deg or t.max_climb_deg)

@@ -139,7 +139,8 @@ def test_a_step_is_caught_and_a_clear_path_is_certified():
     cert = certify(t, pts, counts, d_min=2.0, d_max=30.0)
     assert cert.certified.tolist() == [True, False]
     np.testing.assert_allclose(cert.clearance_min, [4.0, 1.0], atol=1e-4)
-    assert (cert.bound <= TOLERANCE_BAND * (30.0 - 2.0) + 1e-9).all()  # the default held
+    assert TOLERANCE_BAND == 0.01  # the default: a hundredth of the band
+    assert (cert.bound <= 0.01 * (30.0 - 2.0) + 1e-9).all()
 
 
 def test_the_planner_reports_safe_only_for_certified_paths():

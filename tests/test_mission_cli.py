@@ -378,9 +378,17 @@ def test_a_turn_radius_no_path_could_meet_is_refused(mission, tmp_path, radius):
                         "--out", out])
     assert rc == 2, err
     assert (f"no path can keep a turn radius of {radius} m or more here" in err
-            and "going round no-fly zone 1 (radius 90 m) takes at least" in err
+            and "going round the no-fly cylinder of radius 90 m at (" in err
             and "give a smaller --min-turn-radius" in err and err.count("\n") == 1), err
     assert not out.exists()
+
+
+def test_a_turn_radius_that_might_fit_is_not_refused(mission):
+    # At 1000 m a path may be 803.1 m long, and going round the tower takes 802.6 m.
+    rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
+                        "--d-min", 10, "--d-max", 150, "--altitude", 60,
+                        "--zones", mission["zones"], "--min-turn-radius", 1000, "--dry-run"])
+    assert rc == 0, err
 
 
 def _ends(mission) -> list[float]:
@@ -391,16 +399,25 @@ def _ends(mission) -> list[float]:
 
 
 def test_endpoints_without_an_altitude_fly_mid_band_on_a_dem(mission, tmp_path):
-    # At the old default of 15 m the band 30..150 m refused the source; mid-band (90 m) it
-    # passes that check and reaches the next one, the turn radius no path can meet.
-    rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
-                        "--d-min", 30, "--d-max", 150, "--zones", mission["zones"],
-                        "--min-turn-radius", 5000, "--out", tmp_path / "o"])
-    assert rc == 2 and "no path can keep a turn radius of 5000 m" in err, err
+    import tomllib
+
+    rc, out, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
+                          "--d-min", 30, "--d-max", 150, "--dry-run"])
+    assert rc == 0, err
+    plan = tomllib.loads(out)["plan"]
+    src, dst = plan["source"], plan["destination"]
+    assert plan["altitude"] == 90.0
+    for p in (src, dst):  # 90 m over the fixture's slope, in the DEM's UTM metres
+        east, north = E0 + 0.5 * CELL + p[0], N0 - 0.5 * CELL - (SIZE - 1) * CELL + p[1]
+        assert p[2] == pytest.approx(float(_ground(east, north, mission["heights"])) + 90.0,
+                                     abs=1e-3)
     rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
                         "--d-min", 30, "--d-max", 150, "--altitude", 15,
                         "--out", tmp_path / "o"])
     assert rc == 2 and "the source flies 15 m above the ground" in err, err
+    rc, _, err = _main(["plan", "--terrain", mission["dem"], "--from", *_ends(mission),
+                        "--d-min", -40, "--d-max", 20, "--out", tmp_path / "o"])
+    assert rc == 2 and "d_min" in err, err  # the bad band is named, not the altitude
 
 
 def test_the_summary_says_which_runs_the_polish_moved(mission):

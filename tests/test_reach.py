@@ -97,7 +97,8 @@ def test_a_radius_that_cannot_go_round_the_tower_is_refused():
                               unit=" m")
     assert why is not None
     assert "turn radius of 1000 m" in why and "at most 823 m long" in why, why
-    assert "going round no-fly zone 1 (radius 100 m) takes at least 825.1 m" in why, why
+    assert ("going round the no-fly cylinder of radius 100 m at (500, 500) takes at least "
+            "825.1 m") in why, why
 
 
 @pytest.mark.parametrize(("cs", "zones"), [

@@ -436,7 +436,11 @@ def test_initial_paths_are_checked_and_padded():
     np.testing.assert_array_equal(pts[0, :len(way)], way.astype(np.float32))
     np.testing.assert_array_equal(pts[0, len(way):], np.tile(way[-1], (6, 1)))
     assert planner.check_inputs(FLAT, way[0], way[-1], CS, gs, [0]).initial is None
-    for paths, match in [([way[1:]], r"initial_paths\[0\] must start at the source"),
+    off = way.copy()
+    off[3, 0] = -5.0  # the GA keeps control points over the terrain; a seed must start there
+    for paths, match in [([off], r"initial_paths\[0\]'s control point 3, \[-5\.0, .*\], lies "
+                                 r"off the terrain \(x in \[0, "),
+                         ([way[1:]], r"initial_paths\[0\] must start at the source"),
                          ([way, way[:-1]], r"initial_paths\[1\] must start at the source and "
                                            r"end at the destination: its destination end"),
                          ([np.vstack([way, way[-1:]] * 2)], r"initial_paths\[0\] has shape"),
