@@ -155,7 +155,8 @@ def test_plan_npz_terrain(tmp_path):
     assert rc in (0, cli.NO_SAFE_PATH), stderr
     r = _check_outputs(out, terrain)
     src, dst = r.path(0)[0], r.path(0)[-1]
-    np.testing.assert_allclose(src, [3, 4, float(terrain.height(3, 4)) + 15], atol=1e-3)
+    # Without Z a terrain file's endpoint flies mid-band: (5 + 30) / 2 above the ground.
+    np.testing.assert_allclose(src, [3, 4, float(terrain.height(3, 4)) + 17.5], atol=1e-3)
     np.testing.assert_allclose(dst, [29, 30, z], atol=1e-3)
     assert "dem.npz" in stdout
 
