@@ -79,12 +79,14 @@ class Mode(NamedTuple):
     ga: GASettings
 
 
-SAFE_COST = CostSettings(samples=100, margin=2.5, max_step_cells=4.0)
+SAFE_COST = CostSettings(samples=100, margin=2.5, max_step_cells=4.0, ground_clearance=True)
 """Safe mode, cost side: the paper's S = 100, a 2.5-unit margin inside the band (on terrain
-files a tenth of the band, :func:`fit_to_mission`) and curve samples at most 4 cells apart
+files a tenth of the band, :func:`fit_to_mission`), curve samples at most 4 cells apart
 (:mod:`jaxpath.costs.resolution`), so that paths feasible at S samples stay feasible between
-them. On matplotlib's Jacksboro DEM, a 12 km mission with the band 30..300 m (2000
-generations, 4 seeds): 4 of 4 runs dense-feasible with the step limit, 0 of 4 without."""
+them, and the band's floor over the ground itself at every sample
+(:mod:`jaxpath.costs.ground`), which the certificate checks. On matplotlib's Jacksboro
+DEM, a 12 km mission with the band 30..300 m (2000 generations, 4 seeds): 4 of 4 runs
+dense-feasible with the step limit, 0 of 4 without."""
 
 SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
                      ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5,
@@ -293,12 +295,16 @@ class PlanSetup:
 
 #: Sizing of the GA to a mission (:func:`fit_to_mission`): curve samples at most this many
 #: grid cells apart along the straight line, one control point per this many cells, the
-#: largest sample count and capacity it picks, and the margin as a share of the band.
+#: largest sample count and capacity it picks, the margin as a share of the band, and the
+#: factor the capacity grows by where the ground needs more points, and the fewest samples
+#: per control point of the capacity.
 FIT_CELLS_PER_SAMPLE = 1.0
 FIT_CELLS_PER_POINT = 5.0
 FIT_MAX_SAMPLES = 400
 FIT_MAX_POINTS = 64
 FIT_MARGIN_SHARE = 0.1
+FIT_POINTS_GROWTH = 1.25
+FIT_SAMPLES_PER_POINT = 5
 
 
 def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
@@ -309,9 +315,15 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
     smaller grid spacing:
 
     - ``samples = ceil(L / cell)``: the GA's samples about a cell apart (more on a path
-      longer than the straight line), between ``cs.samples`` and :data:`FIT_MAX_SAMPLES`;
+      longer than the straight line), and at least :data:`FIT_SAMPLES_PER_POINT` per
+      control point of the capacity, between ``cs.samples`` and :data:`FIT_MAX_SAMPLES`;
     - ``max_points = ceil(L / (5 cell))``: a control point per five cells, between
-      ``cs.max_points`` and :data:`FIT_MAX_POINTS` (room for :func:`terrain_following`);
+      ``cs.max_points`` and :data:`FIT_MAX_POINTS` (room for :func:`terrain_following`),
+      grown by :data:`FIT_POINTS_GROWTH` at a time (up to :data:`FIT_MAX_POINTS`) while
+      that many points along the straight line cannot follow the ground inside the band
+      narrowed by the margin (:func:`band_heights`): on matplotlib's ``topobathy.npz``, a
+      143 km mission across Vancouver Island (cells of 2.4 km, band 50..300 m) needs 48
+      where a point per five cells gives 12;
     - ``margin``: a tenth of the band's width when ``cs`` has a margin (the safe mode), so
       that it means the same on 1 m and 100 m cells; 0 stays 0 (the paper's mode).
 
@@ -340,7 +352,23 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
                           max(cs.max_points, FIT_MAX_POINTS)),
         "margin": FIT_MARGIN_SHARE * (cs.d_max - cs.d_min) if cs.margin > 0 else 0.0,
     }
-    return cs.replace(**{k: v for k, v in fit.items() if k not in fixed})
+    out = cs.replace(**{k: v for k, v in fit.items() if k not in fixed})
+    if "max_points" in fixed:
+        return out
+    a, b = np.asarray(source, np.float64), np.asarray(destination, np.float64)
+    n = out.max_points
+    while n < FIT_MAX_POINTS:  # more points where n cannot follow the ground
+        xy = a[:2] + np.linspace(0.0, 1.0, n)[:, None] * (b[:2] - a[:2])
+        _, worst = band_heights(terrain, xy, a[2], b[2], out.d_min + out.margin,
+                                out.d_max - out.margin, neighbourhood=out.neighbourhood)
+        if worst == 0.0:
+            break
+        n = min(FIT_MAX_POINTS, math.ceil(FIT_POINTS_GROWTH * n))
+    out = out.replace(max_points=n)
+    if "samples" not in fixed:  # a few samples a span, or the GA flies between them
+        out = out.replace(samples=min(max(out.samples, FIT_SAMPLES_PER_POINT * n),
+                                      max(cs.samples, FIT_MAX_SAMPLES)))
+    return out
 
 
 def terrain_following(terrain, source, destination, cs: CostSettings,

@@ -250,3 +250,28 @@ def test_band_heights_on_wide_cells_keep_only_the_grid_points_within_reach():
     grid = np.column_stack([gx.ravel(), gy.ravel(), h.ravel()])
     near = np.array([np.linalg.norm(grid - p, axis=1).min() for p in c])
     assert (near >= 50.0 - 1e-6).all()
+
+
+def test_the_capacity_grows_where_the_ground_needs_more_points():
+    """topobathy.npz, Tofino to Nanaimo across Vancouver Island (143 km, cells of 2.4 km,
+    band 50..300 m): a point per five cells (12, raised to the preset's 16) cannot follow
+    the mountains; the fitted capacity can, and the GA's samples follow it (5 a point)."""
+    from matplotlib.cbook import get_sample_data
+
+    with pytest.warns(UserWarning):  # its scale error and its sea floor
+        t, g = read(get_sample_data("topobathy.npz", asfileobj=False))
+    a, b = ((*map(float, g.from_lonlat(lon, lat)), 0.0) for lat, lon in
+            ((49.15, -125.9), (49.17, -123.94)))
+    a, b = ((p[0], p[1], float(t.height(p[0], p[1])) + 175.0) for p in (a, b))
+    base = presets.SAFE_COST.replace(d_min=50.0, d_max=300.0)
+    cs = presets.fit_to_mission(base, t, a, b)
+    assert 16 < cs.max_points <= presets.FIT_MAX_POINTS and cs.samples >= 5 * cs.max_points
+
+    def worst(n):
+        xy = np.array(a[:2]) + np.linspace(0, 1, n)[:, None] * np.subtract(b[:2], a[:2])
+        return presets.band_heights(t, xy, a[2], b[2], 50.0 + cs.margin, 300.0 - cs.margin)[1]
+
+    assert worst(16) > 0 and worst(cs.max_points) == 0
+    flat = jaxpath.Terrain.from_array(np.zeros((60, 60)), spacing=2400.0)
+    assert presets.fit_to_mission(base, flat, (5e3, 5e3, 175.0), (1.4e5, 5e3, 175.0)
+                                  ).max_points == 16  # flat ground keeps the preset's 16

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from jaxpath import spline
-from jaxpath.costs import clearance, collision, length, resolution, turning
+from jaxpath.costs import clearance, collision, ground, length, resolution, turning
 from jaxpath.costs.base import NORMALISATIONS, CostConfig, Normalisation, check_terms
 from jaxpath.mission import Mission
 
@@ -60,10 +60,16 @@ class CostSettings:
         this many grid cells apart (:mod:`jaxpath.costs.resolution`: the terms cannot miss
         a ridge between samples), after the paper's terms; ``None`` (default, the paper):
         none.
+      ground_clearance: when True, a hard constraint that every sample flies at least the
+        band's floor (narrowed by the margin) over the bilinear ground
+        (:mod:`jaxpath.costs.ground`: the paper's f21 only keeps ``d_min`` from the grid
+        points, which cells wider than ``d_min`` leave far apart), after the paper's terms;
+        default False (the paper).
       extra_terms: further cost terms (see :func:`jaxpath.costs.term`), after the paper's.
 
     Only ``samples``, ``min_points``, ``max_points``, ``normalisation``, ``neighbourhood``,
-    ``stop_turns`` and which extra terms exist shape the compiled program; every other
+    ``stop_turns``, ``ground_clearance``, whether ``max_step_cells`` is set and which extra
+    terms exist shape the compiled program; every other
     number is traced.
 
     Example:
@@ -86,6 +92,7 @@ class CostSettings:
     margin: float = 0.0
     stop_turns: bool = True
     max_step_cells: float | None = None
+    ground_clearance: bool = False
     extra_terms: tuple[Any, ...] = ()
 
     def __post_init__(self) -> None:
@@ -128,6 +135,9 @@ class CostSettings:
         object.__setattr__(self, "weights", w)
         if not isinstance(self.stop_turns, bool):
             raise bad("stop_turns", "must be True or False")
+        if not isinstance(self.ground_clearance, (bool, np.bool_)):
+            raise bad("ground_clearance", "must be True or False")
+        object.__setattr__(self, "ground_clearance", bool(self.ground_clearance))
         if self.normalisation not in NORMALISATIONS:
             raise bad("normalisation", f"must be one of {NORMALISATIONS}")
         for name in ("z_floor", "z_ceiling"):
@@ -148,7 +158,7 @@ class CostSettings:
             object.__setattr__(self, name, int(getattr(self, name)))
         for name in ("d_min", "d_max", "min_angle_deg", "margin"):
             object.__setattr__(self, name, float(getattr(self, name)))
-        names = [n for n, _ in PAPER_TERMS] + ["resolution"]
+        names = [n for n, _ in PAPER_TERMS] + ["ground", "resolution"]
         for t in self.extra_terms:
             if getattr(t, "name", None) in names:
                 raise bad("extra_terms", f"a term named {t.name!r} is a built-in one")
@@ -159,13 +169,15 @@ class CostSettings:
         return dataclasses.replace(self, **changes)
 
     def terms(self) -> tuple[Any, ...]:
-        """The cost's terms: the paper's four (with ``weights``), the resolution constraint
-        when ``max_step_cells`` is set, then ``extra_terms``."""
+        """The cost's terms: the paper's four (with ``weights``), the ground clearance when
+        ``ground_clearance`` is set, the resolution constraint when ``max_step_cells`` is,
+        then ``extra_terms``."""
         paper = tuple(make(self, w) for (_, make), w in zip(PAPER_TERMS, self.weights,
                                                              strict=True))
+        floor = (ground.GroundClearance(),) if self.ground_clearance else ()
         step = (() if self.max_step_cells is None
                 else (resolution.Resolution(max_step_cells=self.max_step_cells),))
-        return paper + step + self.extra_terms
+        return paper + floor + step + self.extra_terms
 
     def config(self) -> CostConfig:
         """The static part (hashable): samples, control-point range, normalisation."""
