@@ -94,7 +94,8 @@ def test_modes_are_frozen_presets():
     assert presets.MODES["safe"] == (presets.SAFE_COST, presets.SAFE_GA)
     assert presets.MODES["paper"] == (presets.PAPER_COST, presets.PAPER_GA)
     assert presets.PAPER_COST == CostSettings() and presets.PAPER_GA == GASettings()
-    assert presets.SAFE_COST == CostSettings(samples=100, margin=2.5, max_step_cells=4.0)
+    assert presets.SAFE_COST == CostSettings(samples=100, margin=2.5, max_step_cells=4.0,
+                                             ground_clearance=True)
     assert presets.SAFE_GA == GASettings(
         offspring_pairs=12, strategy="random_insert_delete_update", ranking="feasible_first",
         mutation_rate=0.3, smooth_rate=0.5, polish_steps=200)
