@@ -322,8 +322,8 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
       grown by :data:`FIT_POINTS_GROWTH` at a time (up to :data:`FIT_MAX_POINTS`) while
       that many points along the straight line cannot follow the ground inside the band
       narrowed by the margin (:func:`band_heights`): on matplotlib's ``topobathy.npz``, a
-      143 km mission across Vancouver Island (cells of 2.4 km, band 50..300 m) needs 48
-      where a point per five cells gives 12;
+      143 km mission across Vancouver Island (cells of 2.4 km, band 50..300 m) gets 50
+      where a point per five cells gives 12 (raised to the safe preset's 16);
     - ``margin``: a tenth of the band's width when ``cs`` has a margin (the safe mode), so
       that it means the same on 1 m and 100 m cells; 0 stays 0 (the paper's mode).
 
