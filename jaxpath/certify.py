@@ -35,11 +35,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpath import spline
-from jaxpath.backend import Program
+from jaxpath.backend import ONCE_OPTIONS, Program
 from jaxpath.terrain import Terrain, height_at
 
-__all__ = ["MAX_SAMPLES", "TOLERANCE_BAND", "Certificate", "certify", "chords", "clearance_rates",
-           "sample_count", "slope_bound", "speed_bounds"]
+__all__ = ["MAX_SAMPLES", "TOLERANCE_BAND", "Certificate", "certify", "chords",
+           "clearance_rates", "compile_ahead", "sample_count", "slope_bound", "speed_bounds"]
 
 MAX_SAMPLES = 1_000_000
 """Most samples per path the certificate takes (the bound grows beyond it, and is reported)."""
@@ -196,7 +196,26 @@ def _clearance_range(terrain, points, counts, samples, *, batched):
     return lo, hi, at_lo, at_hi
 
 
-_clearance_range = Program(_clearance_range, static_argnames=("batched",))
+# LLVM -O1, no fusion emitters (the initial population's options): 64 paths x 35 529
+# samples on terrain 2 run in 0.20-0.21 s instead of 0.27-0.33 s, and compile in 0.75 s
+# instead of 0.9 s.
+_clearance_range = Program(_clearance_range, static_argnames=("batched",), options=ONCE_OPTIONS)
+
+
+def compile_ahead(terrain: Terrain, max_points: int) -> None:
+    """Compile the program :func:`certify` runs on paths of ``max_points`` control points
+    over ``terrain`` (or a batch of terrains), so that a thread can compile it while other
+    work runs; the later :func:`certify` call then finds it in jit's cache."""
+    batched = np.ndim(terrain.heights) == 3
+
+    def spec(shape, dtype):
+        return jax.ShapeDtypeStruct(shape, dtype)
+
+    t = (jax.tree.map(lambda x: spec((PATHS, *np.shape(x)[1:]), np.asarray(x).dtype), terrain)
+         if batched else terrain)
+    _clearance_range.lower(t, spec((PATHS, max_points, 3), np.float32),
+                           spec((PATHS,), np.int32), spec((), np.int32),
+                           batched=batched).compile()
 
 
 def clearance_rates(terrain: Terrain, points, counts) -> np.ndarray:

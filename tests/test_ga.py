@@ -160,6 +160,9 @@ def test_the_scan_compiled_ahead_is_the_one_the_run_uses():
         jaxpath.run(TERRAIN, SRC, DST, CS, GS.replace(population=20, generations=3), SEEDS)
     assert sum("_scan_runs" in name for name in compiled) == 1, compiled
     assert sum("_init_runs" in name for name in compiled) == 1, compiled
+    # The certificate's program, compiled while the scan compiles, is the one certify runs
+    # (its shapes do not depend on the population, so an earlier test may have compiled it).
+    assert sum("_clearance_range" in name for name in compiled) <= 1, compiled
 
 
 @pytest.mark.parametrize("ranking", ["weighted", "feasible_first"])
