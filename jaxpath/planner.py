@@ -699,12 +699,15 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     raw, satisfied = state.raw[rows, b], state.satisfied[rows, b]
     scaled, cost = state.scaled[rows, b], state.cost[rows, b].astype(np.float64)
     kept = np.zeros(rows.size, bool)
-    for share in polish.PASSES_BAND if inputs.ga_settings.polish_steps else ():
+    passes = polish.PASSES_BAND if inputs.ga_settings.polish_steps else ()
+    # The first pass starts from the GA's curves on as many control points as keep them.
+    start = polish.refined(points, counts) if passes else None
+    for share in passes:
         # Each pass starts from the last kept path; a polished path replaces it where it is
         # safe and its objectives (the length; a coverage, a soft sight) are no worse, or
         # where the kept one is not safe.
         safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = _polish_best(
-            inputs, points, counts, n_dense, cert, margin=share * (cs.d_max - cs.d_min))
+            inputs, *start, n_dense, cert, margin=share * (cs.d_max - cs.d_min))
         was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
         better = _objectives(e_scaled, terms) <= _objectives(scaled, terms) + 1e-9
         now = safe & (better | ~was_safe)
@@ -715,6 +718,7 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
             return np.where(k, np.asarray(new).astype(np.asarray(old).dtype), old)
 
         points, counts = pick(q, points), pick(m, counts)
+        start = pick(q, start[0]), pick(m, start[1])
         raw, satisfied = pick(e_raw, raw), pick(e_sat, satisfied)
         scaled, cost = pick(e_scaled, scaled), pick(e_cost, cost)
         dense, dense_sat = pick(q_raw, dense), pick(q_sat, dense_sat)

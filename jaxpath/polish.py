@@ -72,7 +72,7 @@ from jaxpath.terrain import Terrain, grid_coords, height_at
 from jaxpath.zones import ZoneArrays
 
 __all__ = ["LIMIT_MARGIN", "LR_CELLS", "MARGIN_BAND", "PASSES_BAND", "SAMPLES_PER_CELL", "WEIGHT",
-           "curve_length", "limit_sample_count", "polish", "polish_samples"]
+           "curve_length", "refined", "limit_sample_count", "polish", "polish_samples"]
 
 SAMPLES_PER_CELL = 4
 """Default curve samples per grid cell of the longest control polygon (it bounds the
@@ -542,6 +542,25 @@ def _reach(terrain: Terrain, pts: np.ndarray, cnt: np.ndarray, samples: int) -> 
                          f"{math.ceil(float(poly.max())) + 2}, one a grid cell of the longest "
                          "control polygon")
     return reach.astype(np.float32)
+
+
+def refined(points, counts, capacity: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """B padded paths on the most control points that keep each curve exactly
+    (:func:`jaxpath.spline.refined_count` within ``capacity``, default ``max_points``;
+    :func:`jaxpath.spline.refine`), padded with copies of the last point: the same curves,
+    with more control points for :func:`polish` to move (terrain 2 of seed 7, 8 runs: polished
+    paths +0.33-0.50% over the reference from the GA's 7-9 points, +0.20-0.26% from 13-15).
+
+    Returns ``(points (B, max_points, 3) float32, counts (B,) int32)``.
+    """
+    pts, cnt = np.asarray(points), np.asarray(counts)
+    capacity = pts.shape[1] if capacity is None else int(capacity)
+    out = np.array(pts, np.float32)
+    m = np.array([spline.refined_count(int(n), capacity) for n in cnt], np.int32)
+    for i in np.flatnonzero(m > cnt):
+        out[i, :m[i]] = spline.refine(pts[i, :cnt[i]], int(m[i]))
+        out[i, m[i]:] = pts[i, cnt[i] - 1]
+    return out, m
 
 
 def curve_length(points, counts, samples: int = 4096) -> np.ndarray:

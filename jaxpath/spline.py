@@ -26,6 +26,8 @@ __all__ = [
     "derivatives_xyz",
     "greville",
     "knots",
+    "refine",
+    "refined_count",
     "segment_table",
 ]
 
@@ -41,6 +43,41 @@ def knots(n: int) -> np.ndarray:
         raise ValueError(f"a cubic B-spline needs at least 4 control points, got n={n}")
     inner = np.arange(1, n - DEGREE, dtype=np.float64) / (n - DEGREE)
     return np.concatenate([np.zeros(DEGREE + 1), inner, np.ones(DEGREE + 1)])
+
+
+def refined_count(n: int, capacity: int) -> int:
+    """The most control points, at most ``capacity``, that represent every curve of ``n``
+    exactly: ``3 + k (n - 3)`` for the largest whole ``k``, so that the finer uniform
+    knots hold the coarser ones (``n`` itself where ``capacity < 2n - 3``)."""
+    if not DEGREE + 1 <= n <= capacity:
+        raise ValueError(f"n={n} must lie in [4, capacity={capacity}]")
+    return DEGREE + (capacity - DEGREE) // (n - DEGREE) * (n - DEGREE)
+
+
+def refine(points: np.ndarray, m: int) -> np.ndarray:
+    """The same curve on ``m`` control points: ``(m, 3)`` float64 from ``points`` ``(n, 3)``,
+    where ``m - 3`` is a multiple of ``n - 3`` (:func:`refined_count`; the knots of ``n``
+    are then among those of ``m``, so the curve is unchanged, to rounding).
+
+    The least-squares fit of the ``m``-point basis to the curve at ``4 m`` parameters:
+    exact, since the curve lies in the finer spline space.
+
+    Example:
+      >>> p = np.array([[0.0, 0, 0], [1, 2, 0], [3, 2, 1], [4, 0, 1], [6, 1, 0]])
+      >>> q = refine(p, 7)
+      >>> bool(np.allclose(basis_matrix(7, 50) @ q, basis_matrix(5, 50) @ p))
+      True
+    """
+    p = np.asarray(points, np.float64)
+    n = p.shape[0]
+    if m < n or (m - DEGREE) % (n - DEGREE):
+        raise ValueError(f"m={m} must be n={n} plus a multiple of n - 3 = {n - DEGREE}")
+    if m == n:
+        return p.copy()
+    u = parameters(4 * m)
+    q = np.linalg.lstsq(basis_at(m, u), basis_at(n, u) @ p, rcond=None)[0]
+    q[0], q[-1] = p[0], p[-1]  # the endpoints exactly
+    return q
 
 
 def parameters(samples: int) -> np.ndarray:

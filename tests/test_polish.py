@@ -139,7 +139,9 @@ def test_the_planner_keeps_a_polished_path_only_where_it_is_safe_and_no_longer(p
     ga, polished = curve_length(r.best_points, r.best_counts), curve_length(p.best_points,
                                                                           p.best_counts)
     # The second pass, at a smaller margin, brings them within half a per cent of the
-    # reference (measured 44.63..44.66, +0.23..0.29%; after the first pass alone +1.4..1.7%).
+    # reference (measured 44.60..44.61, +0.16..0.19%, from the GA's curves on 9 control points
+    # instead of 5 or 6; from the GA's own points +0.23..0.29%; after the first pass alone
+    # +1.4..1.7%).
     assert (polished <= ga).all() and (polished <= 1.005 * ref.length).all(), polished
     # Never less safe than its input: on the wall no polish is safe, so none is kept.
     wall = np.zeros((SIZE, SIZE), np.float32)

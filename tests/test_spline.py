@@ -171,3 +171,29 @@ def test_segment_table_matches_oracle_except_at_exact_ties(samples):
                 assert got[s] == ref[s], (n, s)
         assert got[0] == 0 and got[-1] == n - 2
         assert np.all(np.diff(got) >= 0)
+
+
+@pytest.mark.parametrize(("n", "capacity", "m"), [(4, 4, 4), (4, 16, 16), (5, 16, 15),
+                                                  (8, 16, 13), (9, 16, 15), (10, 16, 10),
+                                                  (16, 16, 16)])
+def test_refined_count_is_three_plus_a_whole_multiple_of_the_spans(n, capacity, m):
+    assert spline.refined_count(n, capacity) == m
+
+
+@pytest.mark.parametrize("n", [4, 5, 7, 8])
+def test_refine_keeps_the_curve_on_more_control_points(n):
+    # scipy's BSpline of the coarse and the refined control points, at parameters that are
+    # neither knot of the two.
+    p = np.random.default_rng(n).uniform(-SCALE, SCALE, size=(n, 3))
+    m = spline.refined_count(n, 16)
+    q = spline.refine(p, m)
+    assert q.shape == (m, 3) and m > n
+    np.testing.assert_array_equal(q[[0, -1]], p[[0, -1]])
+    u = np.sort(np.random.default_rng(0).uniform(0.0, 1.0, 997))
+    np.testing.assert_allclose(BSpline(R.knots(m), q, 3)(u), BSpline(R.knots(n), p, 3)(u),
+                               atol=1e-9 * SCALE)
+
+
+def test_refine_refuses_counts_whose_knots_do_not_hold_the_coarse_ones():
+    with pytest.raises(ValueError, match="m=10 must be n=6 plus a multiple of n - 3 = 3"):
+        spline.refine(np.zeros((6, 3)), 10)
