@@ -520,7 +520,7 @@ def _plan_options() -> list[_Option]:
                 "put terrain-following paths into every run's initial population: along "
                 "the straight line, or with zones the detours round them on either side "
                 "that are not much longer than the shortest (jaxpath.presets.seed_paths; "
-                "default on in the safe mode on terrain files; --no-seed-path turns it off)",
+                "default on in the safe mode; --no-seed-path turns it off)",
                 {"action": argparse.BooleanOptionalAction}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
@@ -1417,8 +1417,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         print(f"planning on {setup.description}: {seeds.size} run(s) x {gs.generations} "
               f"generations, population {gs.population}, strategy {gs.strategy} "
               "(the first chunk includes compilation)", file=sys.stderr, flush=True)
-    seed_path = plan["seed_path"] if plan["seed_path"] is not None else (
-        is_file and plan["mode"] == "safe")
+    seed_path = plan["seed_path"] if plan["seed_path"] is not None else plan["mode"] == "safe"
     initial = None
     if sweep is not None:  # a sweep starts from its lawn-mower path
         initial = [sweep[1]]

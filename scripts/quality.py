@@ -3,6 +3,7 @@ against jaxpath's safe mode.
 
     python scripts/quality.py [--runs 20] [--generations 1000] [--json]
         [--terrain terrain1|terrain2] [--terrain-seed N] [--modes paper safe]
+        [--no-seed-path]
 
 Both modes plan on a paper setup's terrain (``jaxpath.presets.PAPER_SETUPS``; default
 terrain 2, the hill, 128 x 128; ``--terrain-seed`` another terrain of its kind) from (2, 2)
@@ -13,7 +14,10 @@ n_init 8):
 * paper mode: ``jaxpath.presets.PAPER_COST`` and ``PAPER_GA`` (population 200, λ = 1,
   ``update``, weighted ranking, no margin);
 * safe mode: ``jaxpath.presets.SAFE_COST`` and ``SAFE_GA`` (λ = 12, feasible-first ranking,
-  smoothing, a 2.5-unit margin, samples at most 4 cells apart, the polish).
+  smoothing, a 2.5-unit margin, samples at most 4 cells apart, the polish), every run's
+  initial population seeded with a terrain-following path along the straight line
+  (``jaxpath.presets.seed_paths``), as ``jaxpath plan`` does in the safe mode;
+  ``--no-seed-path`` leaves it random, as ``jaxpath.run`` without ``initial_paths``.
 
 Each mode runs two batches of ``--runs`` seeds: seeds 0.. (the first call, compile
 included) and the next ``--runs`` seeds (warm: the same compiled program). "Safe" counts
@@ -41,7 +45,7 @@ from shortest import shortest as lattice_reference  # noqa: E402
 
 import jaxpath  # noqa: E402
 from jaxpath.backend import use_host_devices  # noqa: E402
-from jaxpath.presets import MODES, paper_setup  # noqa: E402
+from jaxpath.presets import MODES, paper_setup, seed_paths  # noqa: E402
 
 
 def _finite_or_none(x):
@@ -70,6 +74,9 @@ def main() -> None:
                     help="another seed of the setup's generator: a terrain of the same kind "
                          "the GA was not tuned on (default the setup's own)")
     ap.add_argument("--modes", nargs="+", choices=("paper", "safe"), default=("paper", "safe"))
+    ap.add_argument("--seed-path", action=argparse.BooleanOptionalAction, default=True,
+                    help="seed the safe mode's runs with a terrain-following path, as "
+                         "`jaxpath plan` does (default on)")
     a = ap.parse_args()
     use_host_devices()  # as `jaxpath reproduce`: the runs side by side on every core
 
@@ -89,9 +96,12 @@ def main() -> None:
     results: dict[str, list[tuple[jaxpath.Result, float]]] = {}
     for name, (cs, gs) in modes.items():
         results[name] = []
+        seeded = a.seed_path and name.startswith("safe")
         for first in (0, a.runs):  # cold (compiles), then warm
             t0 = time.perf_counter()
-            r = jaxpath.run(terrain, src, dst, cs, gs, seeds=range(first, first + a.runs))
+            initial = seed_paths(terrain, src, dst, cs) if seeded else None
+            r = jaxpath.run(terrain, src, dst, cs, gs, seeds=range(first, first + a.runs),
+                            initial_paths=initial)
             results[name].append((r, time.perf_counter() - t0))
     def dense_length(r: jaxpath.Result) -> np.ndarray:  # (B,) length on the dense re-check
         return r.dense[:, r.term_names.index("length")]
@@ -100,7 +110,8 @@ def main() -> None:
                             tuple(np.asarray(terrain.spacing, np.float64)), (0.0, 0.0), src,
                             dst, d_min=base["d_min"], d_max=base["d_max"],
                             neighbourhood=MODES["safe"][0].neighbourhood).length
-    report = {"reference": ref, "runs": a.runs, "generations": a.generations, "modes": {}}
+    report = {"reference": ref, "runs": a.runs, "generations": a.generations,
+              "safe_seed_path": a.seed_path, "modes": {}}
     for name, batches in results.items():
         ok = np.concatenate([r.safe for r, _ in batches])
         dense_len = np.concatenate([dense_length(r) for r, _ in batches])
@@ -111,6 +122,8 @@ def main() -> None:
             "safe": float(ok.mean()),
             "mean_excess_length": float(dense_len[ok].mean() / ref - 1)
             if ok.any() else float("nan"),
+            "max_excess_length": float(dense_len[ok].max() / ref - 1)
+            if ok.any() else float("nan"),
             "wall_first_s": batches[0][1],
             "wall_warm_s": batches[1][1],
             "dense_samples": batches[0][0].dense_samples,
@@ -120,12 +133,15 @@ def main() -> None:
         return
     print(f"{setup.name} (seed {setup.seed}): 2 x {a.runs} runs x {a.generations} "
           f"generations; reference path {ref:.2f} "
-          f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f})")
+          f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f}); the safe mode "
+          f"{'seeded with a terrain-following path' if a.seed_path else 'unseeded'}")
     print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'safe':>6s} {'excess len':>11s} "
+          f"{'worst':>7s} "
           f"{'first s':>8s} {'warm s':>7s}")
     for name, m in report["modes"].items():
         print(f"{name:20s} {m['feasible_at_S']:10.0%} {m['dense_feasible']:8.0%} "
-              f"{m['safe']:6.0%} {m['mean_excess_length']:11.2%} {m['wall_first_s']:8.1f} "
+              f"{m['safe']:6.0%} {m['mean_excess_length']:11.2%} "
+              f"{m['max_excess_length']:7.2%} {m['wall_first_s']:8.1f} "
               f"{m['wall_warm_s']:7.1f}")
 
 
