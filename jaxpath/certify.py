@@ -133,9 +133,11 @@ def chords(points: np.ndarray, tolerance: float | None = None) -> tuple[np.ndarr
     return curve, accel / (8.0 * (m - 1) ** 2)
 
 
-PATHS = 64
+PATHS = 8
 """Paths certified per compiled call (a batch is padded to a multiple of it, so any batch
-size runs the same program)."""
+size runs the same program). Eight, as a plan's runs: with 64, a plan of 8 runs checked 56
+padding copies, and the paper grid's certificates took 0.22-0.24 and 0.50 s a terrain
+instead of 0.16 and 0.22-0.24 s."""
 BLOCK = 2048
 """Curve samples per path evaluated at a time (the loop over blocks runs as many trips as the
 sample count needs, so any count runs the same compiled program)."""
