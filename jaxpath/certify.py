@@ -207,16 +207,16 @@ _clearance_range = Program(_clearance_range, static_argnames=("batched",), optio
 def compile_ahead(terrain: Terrain, max_points: int) -> None:
     """Compile the program :func:`certify` runs on paths of ``max_points`` control points
     over ``terrain`` (or a batch of terrains), so that a thread can compile it while other
-    work runs; the later :func:`certify` call then finds it in jit's cache."""
+    work runs; the later :func:`certify` call then finds it in jit's cache.
+
+    The inputs are of the very kinds :func:`certify` passes (NumPy arrays, the terrain's
+    rows), so that a kept program (:class:`jaxpath.backend.Program`) is the same one too.
+    """
     batched = np.ndim(terrain.heights) == 3
-
-    def spec(shape, dtype):
-        return jax.ShapeDtypeStruct(shape, dtype)
-
-    t = (jax.tree.map(lambda x: spec((PATHS, *np.shape(x)[1:]), np.asarray(x).dtype), terrain)
-         if batched else terrain)
-    _clearance_range.lower(t, spec((PATHS, max_points, 3), np.float32),
-                           spec((PATHS,), np.int32), spec((), np.int32),
+    rows = np.zeros(PATHS, np.int64)
+    t = jax.tree.map(lambda x: x[rows], terrain) if batched else terrain
+    _clearance_range.lower(t, np.zeros((PATHS, max_points, 3), np.float32),
+                           np.zeros(PATHS, np.int32), np.int32(1000),
                            batched=batched).compile()
 
 
