@@ -255,8 +255,12 @@ def test_a_kept_program_compiled_ahead_is_the_one_its_call_uses(tmp_path):
     t = terrain.hill(size=24, height_range=20.0, seed=5)
     src, dst = (1.0, 1.0, float(t.height(1.0, 1.0)) + 10.0), (22.0, 22.0, 30.0)
     gs = presets.PAPER_GA.replace(population=20, generations=3, n_init=5)
+    # A capacity no other test uses: the certificate's program is new to this process too.
+    cs = presets.PAPER_COST.replace(samples=40, max_points=13)
     with count_compiles() as compiled:
-        jaxpath.run(t, src, dst, presets.PAPER_COST.replace(samples=40), gs, range(2))
+        jaxpath.run(t, src, dst, cs, gs, range(2))
     assert list((tmp_path / "cache" / backend.EXPORTS).iterdir())  # the programs were kept
     assert sum("_scan_runs" in name for name in compiled) == 1, compiled
     assert sum("_init_runs" in name for name in compiled) == 1, compiled
+    # certify.compile_ahead's program (while the scan compiles) is the one certify calls.
+    assert sum("_clearance_range" in name for name in compiled) == 1, compiled
