@@ -650,8 +650,9 @@ def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarra
 
 
 def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, n_dense, cert, *,
-                 margin: float):
-    """Polish each run's best path (:func:`jaxpath.polish.polish` with this ``margin``, kept
+                 margin: float, samples: int):
+    """Polish each run's best path (:func:`jaxpath.polish.polish` with this ``margin`` and
+    curve ``samples``, kept
     out of the no-fly zones and within the flight limits of the constraint terms) and check
     the polished paths as the GA's: certificate, dense re-check and every term at the GA's
     samples.
@@ -668,7 +669,7 @@ def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, n_dense
     zones = tuple((t.zones, float(t.buffer)) for t in cs.terms()
                   if t.constraint and isinstance(t, NoFly))  # kept out of, as the GA's
     limits = tuple(t for t in cs.terms() if t.constraint and isinstance(t, (TurnRadius, Climb)))
-    q, m = polish.polish(terrain, points, counts, d_min=cs.d_min, d_max=cs.d_max,
+    q, m = polish.polish(terrain, points, counts, d_min=cs.d_min, d_max=cs.d_max, samples=samples,
                          steps=gs.polish_steps, neighbourhood=cs.neighbourhood,
                          margin=margin, z_limits=z_limits, zones=zones, limits=limits)
     q_cert = certify(terrain, q, m, d_min=cs.d_min, d_max=cs.d_max, samples=cert.samples,
@@ -701,13 +702,18 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     kept = np.zeros(rows.size, bool)
     passes = polish.PASSES_BAND if inputs.ga_settings.polish_steps else ()
     # The first pass starts from the GA's curves on as many control points as keep them.
+    # Both passes take the samples of the GA's control polygons (which bound the GA's
+    # curves, and a kept polish only shortens them): one program for both passes, whatever
+    # the refinement and the first pass make of the polygons.
     start = polish.refined(points, counts) if passes else None
+    samples = polish.polish_samples(inputs.terrain, points, counts) if passes else 0
     for share in passes:
         # Each pass starts from the last kept path; a polished path replaces it where it is
         # safe and its objectives (the length; a coverage, a soft sight) are no worse, or
         # where the kept one is not safe.
         safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = _polish_best(
-            inputs, *start, n_dense, cert, margin=share * (cs.d_max - cs.d_min))
+            inputs, *start, n_dense, cert, margin=share * (cs.d_max - cs.d_min),
+            samples=samples)
         was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
         better = _objectives(e_scaled, terms) <= _objectives(scaled, terms) + 1e-9
         now = safe & (better | ~was_safe)
