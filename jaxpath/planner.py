@@ -153,6 +153,30 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     return int(math.ceil(need / 1000) * 1000)
 
 
+CANDIDATES = 16
+"""Each run's best-ranked individuals that :func:`result_of` re-checks and certifies."""
+
+
+def _candidates_terrain(terrain: Terrain, k: int) -> Terrain:
+    """The terrain of each run's ``k`` candidates: the terrain, or a batch's k times over."""
+    if terrain.heights.ndim == 2:
+        return terrain
+    return jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
+
+
+def _compile_dense_ahead(terrain: Terrain, cs: CostSettings, runs: int, population: int) -> None:
+    """Compile the dense re-check of the runs' candidates at its least sample count, ``20 *
+    samples`` (its count wherever the candidates' control polygons are shorter than 5 S
+    cells: nearly always), so that a thread can compile it while other work runs."""
+    k = min(CANDIDATES, population)
+    dense = cs.replace(samples=dense_samples(np.zeros((1, 2, 3)), np.full(1, 2), terrain,
+                                             cs.samples), margin=0.0)
+    _evaluate_each.lower(_candidates_terrain(terrain, k), dense.mission(), dense.terms(),
+                         np.zeros((runs * k, cs.max_points, 3), np.float32),
+                         np.zeros(runs * k, np.int32), config=dense.config(),
+                         batched_terrain=terrain.heights.ndim == 3).compile()
+
+
 def _each(terrain: Terrain) -> list[Terrain]:
     """The terrains of a batch (or the terrain itself); a batch's on the host."""
     if terrain.heights.ndim == 2:
@@ -558,9 +582,12 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
                                                  length=min(chunk, gs.generations),
                                                  **static).compile())
         state = init(*args, **static)
-        # Then, while the scan still compiles, the certificate's program that result_of
-        # runs: terrain 1's cold 40 runs, one device, 5.9-6.1 -> 5.6-5.7 s.
+        # Then, while the scan still compiles, the certificate's and the dense re-check's
+        # programs that result_of runs: terrain 1's cold 40 runs, one device, 5.9-6.1 ->
+        # 5.6-5.7 s with the first, -> 5.2-5.5 s with both; the paper grid from a cold
+        # process (b1) 7.2-7.9 -> 6.8-7.5 s with the second.
         compile_ahead(inputs.terrain, cs.max_points)
+        _compile_dense_ahead(inputs.terrain, cs, n, gs.population)
         ahead.result()
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
@@ -586,7 +613,8 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
     return Evolution(inputs=inputs, state=to_host(state), history=history)
 
 
-def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: int = 16):
+def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings,
+               candidates: int = CANDIDATES):
     """Each run's best path that is certified and passes the dense re-check.
 
     The ``candidates`` best-ranked individuals of every run are re-checked on the dense
@@ -601,8 +629,7 @@ def _pick_best(terrain: Terrain, state: GAState, cs: CostSettings, candidates: i
     rows = np.arange(runs)[:, None]
     pts = state.points[rows, order].reshape(runs * k, *state.points.shape[2:])
     cnt = state.counts[rows, order].reshape(runs * k)
-    if terrain.heights.ndim == 3:
-        terrain = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
+    terrain = _candidates_terrain(terrain, k)
     raw, sat, n_dense = dense_check(terrain, pts, cnt, cs)
     raw, sat = raw.reshape(runs, k, -1), sat.reshape(runs, k, -1)
     dense_ok = sat.all(axis=-1)

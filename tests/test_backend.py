@@ -262,5 +262,8 @@ def test_a_kept_program_compiled_ahead_is_the_one_its_call_uses(tmp_path):
     assert list((tmp_path / "cache" / backend.EXPORTS).iterdir())  # the programs were kept
     assert sum("_scan_runs" in name for name in compiled) == 1, compiled
     assert sum("_init_runs" in name for name in compiled) == 1, compiled
-    # certify.compile_ahead's program (while the scan compiles) is the one certify calls.
+    # The certificate's and the dense re-check's programs, compiled while the scan
+    # compiles, are the ones the run then calls (the paper mode has no polish, which would
+    # evaluate other shapes).
     assert sum("_clearance_range" in name for name in compiled) == 1, compiled
+    assert sum("_evaluate_runs" in name for name in compiled) == 1, compiled
