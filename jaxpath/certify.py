@@ -199,8 +199,8 @@ def _clearance_range(terrain, points, counts, samples, *, batched):
 
 
 # LLVM -O1, no fusion emitters (the initial population's options): 64 paths x 35 529
-# samples on terrain 2 run in 0.20-0.21 s instead of 0.27-0.33 s, and compile in 0.75 s
-# instead of 0.9 s.
+# samples on terrain 2 (measured in blocks of 64) run in 0.20-0.21 s instead of
+# 0.27-0.33 s, and compile in 0.75 s instead of 0.9 s.
 _clearance_range = Program(_clearance_range, static_argnames=("batched",), options=ONCE_OPTIONS)
 
 
@@ -209,12 +209,13 @@ def compile_ahead(terrain: Terrain, max_points: int) -> None:
     over ``terrain`` (or a batch of terrains), so that a thread can compile it while other
     work runs; the later :func:`certify` call then finds it in jit's cache.
 
-    The inputs are of the very kinds :func:`certify` passes (NumPy arrays, the terrain's
-    rows), so that a kept program (:class:`jaxpath.backend.Program`) is the same one too.
+    The inputs are of the very kinds :func:`certify` passes (NumPy arrays; a batch's
+    terrains as NumPy rows), so that a kept program (:class:`jaxpath.backend.Program`) is
+    the same one too.
     """
     batched = np.ndim(terrain.heights) == 3
     rows = np.zeros(PATHS, np.int64)
-    t = jax.tree.map(lambda x: x[rows], terrain) if batched else terrain
+    t = jax.tree.map(lambda x: np.asarray(x)[rows], terrain) if batched else terrain
     _clearance_range.lower(t, np.zeros((PATHS, max_points, 3), np.float32),
                            np.zeros(PATHS, np.int32), np.int32(1000),
                            batched=batched).compile()
@@ -261,6 +262,8 @@ def certify(terrain: Terrain, points, counts, *, d_min: float, d_max: float,
     if samples is None:
         samples = sample_count(rate, d_min=d_min, d_max=d_max, tolerance=tolerance)
     batched = np.ndim(terrain.heights) == 3
+    if batched:  # each block's terrains indexed on the host: NumPy, as compile_ahead's
+        terrain = jax.device_get(terrain)
     b = points.shape[0]
     size = -(-b // PATHS) * PATHS
     take = np.minimum(np.arange(size), b - 1)  # padded with copies of the last path

@@ -1376,6 +1376,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     chunk = _choose_chunk(gs.generations, plan["chunk"], plan["progress"])
     out = Path(plan["out"])
 
+    seed_path = plan["seed_path"] if plan["seed_path"] is not None else plan["mode"] == "safe"
     effective = {
         "plan": {
             "terrain": str(Path(plan["terrain"]).resolve()) if is_file else plan["terrain"],
@@ -1385,7 +1386,7 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
                 if plan[k] is not None}),
             "source": list(source), "destination": list(destination),
             "altitude": altitude, "mode": plan["mode"], "seeds": plan["seeds"],
-            **({"seed_path": plan["seed_path"]} if plan["seed_path"] is not None else {}),
+            **({"seed_path": seed_path} if sweep is None else {}),  # a sweep seeds its own
             **({k: plan[k] for k in ("zones", "zone_buffer", "station", "stations",
                                      "min_turn_radius", "max_climb", "max_deviation")
                 if plan[k] is not None}),
@@ -1417,7 +1418,6 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
         print(f"planning on {setup.description}: {seeds.size} run(s) x {gs.generations} "
               f"generations, population {gs.population}, strategy {gs.strategy} "
               "(the first chunk includes compilation)", file=sys.stderr, flush=True)
-    seed_path = plan["seed_path"] if plan["seed_path"] is not None else plan["mode"] == "safe"
     initial = None
     if sweep is not None:  # a sweep starts from its lawn-mower path
         initial = [sweep[1]]

@@ -100,7 +100,9 @@ def run_distributed(
     mine = jax.tree.map(lambda x: x[part], padded)
     local = dataclasses.replace(inputs, seeds=mine[0], strategies=mine[1],
                                 terrain=mine[2] if batched else terrain)
-    evo = planner.evolve(local, chunk=chunk, progress=progress and pid == 0, devices=devices)
+    # Only process 0 picks the results, from all the runs.
+    evo = planner.evolve(local, chunk=chunk, progress=progress and pid == 0, devices=devices,
+                         result_runs=seeds.size if pid == 0 else 0)
     state, history = evo.state, evo.history
     if n_proc > 1:
         state, history = multihost_utils.process_allgather((state, history), tiled=True)

@@ -171,6 +171,8 @@ def _compile_dense_ahead(terrain: Terrain, cs: CostSettings, runs: int, populati
     k = min(CANDIDATES, population)
     dense = cs.replace(samples=dense_samples(np.zeros((1, 2, 3)), np.full(1, 2), terrain,
                                              cs.samples), margin=0.0)
+    # The candidates' terrains as _pick_best makes them (a spec would lower for a placed
+    # array, and the call's are not: it would compile again).
     _evaluate_each.lower(_candidates_terrain(terrain, k), dense.mission(), dense.terms(),
                          np.zeros((runs * k, cs.max_points, 3), np.float32),
                          np.zeros(runs * k, np.int32), config=dense.config(),
@@ -516,8 +518,14 @@ def run(
 
 def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
            checkpoint: str | Path | None = None, resume: str | Path | None = None,
-           devices=None, batching: Batching | None = None) -> Evolution:
-    """Run the GA on validated :class:`Inputs`: the final state and records on the host."""
+           devices=None, batching: Batching | None = None,
+           result_runs: int | None = None) -> Evolution:
+    """Run the GA on validated :class:`Inputs`: the final state and records on the host.
+
+    ``result_runs``: how many runs :func:`result_of` will pick from, whose programs compile
+    while the generation scan does (default these inputs' runs; 0: none, e.g. a process
+    that only evolves its share).
+    """
     cs, gs = inputs.cost_settings, inputs.ga_settings
     seeds, strat, terrain = inputs.seeds, inputs.strategies, inputs.terrain
     batching = default_batching() if batching is None else batching
@@ -586,8 +594,11 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
         # programs that result_of runs: terrain 1's cold 40 runs, one device, 5.9-6.1 ->
         # 5.6-5.7 s with the first, -> 5.2-5.5 s with both; the paper grid from a cold
         # process (b1) 7.2-7.9 -> 6.8-7.5 s with the second.
-        compile_ahead(inputs.terrain, cs.max_points)
-        _compile_dense_ahead(inputs.terrain, cs, n, gs.population)
+        picks = n if result_runs is None else int(result_runs)
+        if picks:
+            compile_ahead(inputs.terrain, cs.max_points)
+        if picks and not (batched and picks != n):  # (a batch's terrains are the runs')
+            _compile_dense_ahead(inputs.terrain, cs, picks, gs.population)
         ahead.result()
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 from jax.experimental.compilation_cache import compilation_cache
 
@@ -265,5 +266,27 @@ def test_a_kept_program_compiled_ahead_is_the_one_its_call_uses(tmp_path):
     # The certificate's and the dense re-check's programs, compiled while the scan
     # compiles, are the ones the run then calls (the paper mode has no polish, which would
     # evaluate other shapes).
+    assert sum("_clearance_range" in name for name in compiled) == 1, compiled
+    assert sum("_evaluate_runs" in name for name in compiled) == 1, compiled
+
+
+def test_a_batch_of_terrains_compiles_the_post_ga_programs_once(tmp_path):
+    # As above with a batch of terrains given as NumPy leaves (as distributed.py's shares
+    # are): the certificate's blocks and the candidates' terrains compiled ahead must key
+    # the same kept programs as the calls.
+    from compiles import count_compiles
+
+    import jaxpath
+    from jaxpath import presets, terrain
+
+    assert backend.use_cache(tmp_path / "cache") is not None
+    ts = [terrain.hill(size=24, height_range=20.0, seed=s) for s in (5, 6)]
+    batch = jax.tree.map(lambda *x: np.stack([np.asarray(v) for v in x]), *ts)
+    z = max(float(t.height(1.0, 1.0)) for t in ts) + 10.0
+    src, dst = (1.0, 1.0, z), (22.0, 22.0, 30.0)
+    gs = presets.PAPER_GA.replace(population=20, generations=3, n_init=5)
+    cs = presets.PAPER_COST.replace(samples=40, max_points=11)  # a capacity of its own
+    with count_compiles() as compiled:
+        jaxpath.run(batch, src, dst, cs, gs, range(2))
     assert sum("_clearance_range" in name for name in compiled) == 1, compiled
     assert sum("_evaluate_runs" in name for name in compiled) == 1, compiled
