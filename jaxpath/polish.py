@@ -72,7 +72,7 @@ from jaxpath.terrain import Terrain, grid_coords, height_at
 from jaxpath.zones import ZoneArrays
 
 __all__ = ["LIMIT_MARGIN", "LR_CELLS", "MARGIN_BAND", "PASSES_BAND", "SAMPLES_PER_CELL", "WEIGHT",
-           "curve_length", "refined", "limit_sample_count", "polish", "polish_samples"]
+           "curve_length", "limit_sample_count", "polish", "polish_samples", "refined"]
 
 SAMPLES_PER_CELL = 4
 """Default curve samples per grid cell of the longest control polygon (it bounds the
@@ -93,11 +93,12 @@ inside) keep well clear of the band's edges where the GA's path is rough (with a
 twentieth, 5, 7 and 4 of 8 polished paths on the Jacksboro missions were certified)."""
 PASSES_BAND = (MARGIN_BAND, 0.03)
 """The margins, as shares of the band, of the polish passes :func:`jaxpath.run` makes, each
-from the path the last one kept (the GA's where none was): the first keeps a wide margin,
+from the path the last one kept (the GA's, on :func:`refined` control points, where none
+was): the first keeps a wide margin,
 the second brings the path nearer the band's edges once it is smooth (``python
 scripts/quality.py --runs 40``, terrain 2: the safe mode's mean excess over the reference
-+0.63% with the first pass alone, +0.04% after both; the margin is traced, so the second
-pass compiles nothing)."""
++0.63% with the first pass alone, +0.04% after both, before the refinement and the seed;
+the margin is traced, so the second pass compiles nothing)."""
 LIMIT_MARGIN = 0.1
 """The flight limits' margin, a share of each limit: the penalty aims at a turn radius of
 ``(1 + LIMIT_MARGIN) r`` and angles within ``(1 - LIMIT_MARGIN) a``; an iterate counts where
@@ -547,9 +548,10 @@ def _reach(terrain: Terrain, pts: np.ndarray, cnt: np.ndarray, samples: int) -> 
 def refined(points, counts, capacity: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """B padded paths on the most control points that keep each curve exactly
     (:func:`jaxpath.spline.refined_count` within ``capacity``, default ``max_points``;
-    :func:`jaxpath.spline.refine`), padded with copies of the last point: the same curves,
-    with more control points for :func:`polish` to move (terrain 2 of seed 7, 8 runs: polished
-    paths +0.33-0.50% over the reference from the GA's 7-9 points, +0.20-0.26% from 13-15).
+    :func:`jaxpath.spline.refine`), the rows they gain padded with copies of the last point
+    (the others as given): the same curves, with more control points for :func:`polish` to
+    move (terrain 2 of seed 7, 16 runs: polished paths on the GA's 7-9 points +0.33-0.50%
+    over the reference, on 13-15 +0.17-0.32%).
 
     Returns ``(points (B, max_points, 3) float32, counts (B,) int32)``.
     """

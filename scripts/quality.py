@@ -133,8 +133,9 @@ def main() -> None:
         return
     print(f"{setup.name} (seed {setup.seed}): 2 x {a.runs} runs x {a.generations} "
           f"generations; reference path {ref:.2f} "
-          f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f}); the safe mode "
-          f"{'seeded with a terrain-following path' if a.seed_path else 'unseeded'}")
+          f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f})"
+          + ("; the safe mode " + ("seeded with a terrain-following path" if a.seed_path
+                                   else "unseeded") if "safe" in a.modes else ""))
     print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'safe':>6s} {'excess len':>11s} "
           f"{'worst':>7s} "
           f"{'first s':>8s} {'warm s':>7s}")

@@ -19,7 +19,7 @@ from shortest import bilinear, shortest
 import jaxpath
 from jaxpath import presets
 from jaxpath.certify import certify
-from jaxpath.polish import curve_length, polish
+from jaxpath.polish import curve_length, polish, refined
 
 SIZE, CAP, SAMPLES = 48, 10, 512
 D_MIN, D_MAX = 5.0, 30.0
@@ -103,6 +103,32 @@ def test_flat_ground_polishes_to_the_straight_line_inside_the_band():
     assert certify(FLAT, q, m, d_min=D_MIN, d_max=D_MAX).certified.all()
 
 
+def test_refined_paths_keep_their_curves_on_more_points():
+    # Counts 4..10 in a capacity of 10: 4 -> 10, 5 -> 9, 6 -> 9 (3 + 2 x 3), 7..10 stay.
+    rng = np.random.default_rng(3)
+    counts = np.arange(4, CAP + 1)
+    pts = np.zeros((counts.size, CAP, 3), np.float32)
+    for i, n in enumerate(counts):
+        pts[i, :n] = rng.uniform(0.0, 40.0, size=(n, 3))
+        pts[i, n:] = 7.0  # padding as the caller had it
+    q, m = refined(pts, counts)
+    np.testing.assert_array_equal(m, [10, 9, 9, 7, 8, 9, 10])
+    assert q.dtype == np.float32 and m.dtype == np.int32
+    u = np.linspace(0.0, 1.0, 301)
+    for i, n in enumerate(counts):
+        def knots(k):
+            return np.r_[np.zeros(4), np.arange(1, k - 3) / (k - 3), np.ones(4)]
+        before = BSpline(knots(n), pts[i, :n].astype(np.float64), 3)(u)
+        after = BSpline(knots(m[i]), q[i, :m[i]].astype(np.float64), 3)(u)
+        np.testing.assert_allclose(after, before, atol=1e-4)
+        np.testing.assert_array_equal(q[i, [0, m[i] - 1]], pts[i, [0, n - 1]])
+        if m[i] > n:  # the rows gained are padded with the last point
+            np.testing.assert_array_equal(q[i, m[i]:], np.broadcast_to(pts[i, n - 1],
+                                                                        q[i, m[i]:].shape))
+        else:  # unchanged, padding included
+            np.testing.assert_array_equal(q[i], pts[i])
+
+
 def test_a_batch_of_terrains_polishes_each_path_on_its_own():
     pts, counts = wiggly()
     one, _ = polish(FLAT, pts, counts, d_min=D_MIN, d_max=D_MAX, samples=SAMPLES)
@@ -143,6 +169,12 @@ def test_the_planner_keeps_a_polished_path_only_where_it_is_safe_and_no_longer(p
     # instead of 5 or 6; from the GA's own points +0.23..0.29%; after the first pass alone
     # +1.4..1.7%).
     assert (polished <= ga).all() and (polished <= 1.005 * ref.length).all(), polished
+    # The reported paths (on more control points than the GA's) are the ones certified.
+    again = certify(BUMP, p.best_points, p.best_counts, d_min=D_MIN, d_max=D_MAX,
+                    samples=p.certificate.samples, terms=CS.terms())
+    np.testing.assert_array_equal(again.certified, p.certificate.certified)
+    np.testing.assert_allclose(again.clearance_min, p.certificate.clearance_min, atol=1e-4)
+    assert (p.best_counts > r.best_counts).any()
     # Never less safe than its input: on the wall no polish is safe, so none is kept.
     wall = np.zeros((SIZE, SIZE), np.float32)
     wall[:, 22:26] = 80.0
