@@ -32,6 +32,8 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LightSource, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
+from matplotlib.transforms import offset_copy
 
 from jaxpath import spline
 from jaxpath.costs import PAPER_TERMS, CostSettings
@@ -543,6 +545,7 @@ def plot_plan_profile(
         ax_plan.set_xlim(extent[0], extent[1])
         ax_plan.set_ylim(extent[2], extent[3])
     ax_plan.set_aspect("equal")
+    ax_plan.xaxis.set_major_locator(MaxNLocator(5))  # wide labels (metres) do not run together
     ax_plan.set_xlabel(_unit("x (east", units))
     ax_plan.set_ylabel(_unit("y (north", units))
     ax_plan.set_title("plan view")
@@ -575,8 +578,12 @@ def plot_plan_profile(
     handles, _ = ax_plan.get_legend_handles_labels()
     # Outside the axes, below them: a legend inside covers the path or the zones somewhere.
     handles += _draw_zones(ax_plan, zones)
-    ax_plan.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13),
-                   ncol=2 if len(handles) > 3 else len(handles), fontsize=7, frameon=False)
+    # Anchored a fixed 30 points below the axes (clear of the tick and axis labels), not a
+    # share of their height: a long mission's flat plan view put it over its x label.
+    below = offset_copy(ax_plan.transAxes, fig=fig, y=-30, units="points")
+    ax_plan.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                   bbox_transform=below, ncol=2 if len(handles) > 3 else len(handles),
+                   fontsize=7, frameon=False)
     fig.colorbar(ScalarMappable(Normalize(float(h.min()), max(float(h.max()), 1e-6)),
                                 TERRAIN_CMAP), ax=ax_plan, shrink=0.8,
                  label=f"ground height ({units})" if units else "ground height")
