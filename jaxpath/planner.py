@@ -149,7 +149,11 @@ def dense_samples(points: np.ndarray, counts: np.ndarray, terrain: Terrain, samp
     valid = np.arange(pts.shape[1] - 1)[None, :] < (np.asarray(counts)[:, None] - 1)
     poly = float((seg * valid).sum(axis=1).max())
     cell = float(np.min(np.asarray(terrain.spacing)))
-    need = max(20 * samples, math.ceil(4.0 * poly / cell) + 1)
+    return _thousands(max(20 * samples, math.ceil(4.0 * poly / cell) + 1))
+
+
+def _thousands(need: int) -> int:
+    """``need`` rounded up to a multiple of 1000 (the dense re-check's sample counts)."""
     return int(math.ceil(need / 1000) * 1000)
 
 
@@ -169,8 +173,7 @@ def _compile_dense_ahead(terrain: Terrain, cs: CostSettings, runs: int, populati
     samples`` (its count wherever the candidates' control polygons are shorter than 5 S
     cells: nearly always), so that a thread can compile it while other work runs."""
     k = min(CANDIDATES, population)
-    dense = cs.replace(samples=dense_samples(np.zeros((1, 2, 3)), np.full(1, 2), terrain,
-                                             cs.samples), margin=0.0)
+    dense = cs.replace(samples=_thousands(20 * cs.samples), margin=0.0)
     # The candidates' terrains as _pick_best makes them (a spec would lower for a placed
     # array, and the call's are not: it would compile again).
     _evaluate_each.lower(_candidates_terrain(terrain, k), dense.mission(), dense.terms(),
