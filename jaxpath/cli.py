@@ -403,7 +403,8 @@ def _mode_help() -> str:
     g, c = SAFE_GA, SAFE_COST
     default = {m: " (the default)" if m == DEFAULT_MODE else "" for m in MODE_NAMES}
     return (f"'safe'{default['safe']}: jaxpath.presets.SAFE_COST and SAFE_GA, "
-            f"{g.offspring_pairs} offspring pairs a generation, {g.strategy} at mutation rate "
+            f"{g.offspring_pairs} offspring pairs a generation in {g.islands} islands, "
+            f"{g.strategy} at mutation rate "
             f"{g.mutation_rate} with smooth rate {g.smooth_rate}, {g.ranking} ranking, a "
             f"{c.margin} margin inside the band (a tenth of the band on terrain files), curve "
             f"samples at most {c.max_step_cells:g} cells apart and the band's floor over the "

@@ -66,6 +66,7 @@ class GAConfig:
     generations: int
     anneal: str
     ranking: str
+    islands: int = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,6 +116,13 @@ class GASettings:
         (default, the paper: the weighted normalised cost) or ``"feasible_first"`` (Deb's
         rule: a feasible path beats every infeasible one; infeasible paths compare by their
         weighted, bound-normalised constraint violation, feasible ones by cost).
+      islands: sub-populations of ``population // islands`` individuals each (1, the paper;
+        static). Parents of a pair are drawn from one island (pair ``j`` breeds in island
+        ``j mod islands``) and its child replaces one of that island's worst, so the islands
+        evolve apart and each can settle on its own way through the terrain. The records
+        compare the whole population; :func:`jaxpath.run` picks, checks and polishes each
+        island's best path and keeps the run's safest, shortest one. ``population`` must be
+        a multiple of it.
       polish_steps: gradient steps of each pass of the local polish of each run's best
         path after the GA (:mod:`jaxpath.polish`, two passes at the margins of
         :data:`jaxpath.polish.PASSES_BAND`; 0, the paper: none; static). A polished path
@@ -140,6 +148,7 @@ class GASettings:
     anneal_final: float = 0.1
     ranking: Literal["weighted", "feasible_first"] = "weighted"
     smooth_rate: float = 0.0
+    islands: int = 1
     polish_steps: int = 0
 
     def __post_init__(self) -> None:
@@ -147,7 +156,7 @@ class GASettings:
             return ValueError(f"GASettings.{name}={getattr(self, name)!r}: {why}")
 
         for name in ("population", "generations", "tournament", "n_init", "offspring_pairs",
-                     "polish_steps"):
+                     "islands", "polish_steps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int):
                 raise bad(name, "must be an integer")
@@ -163,6 +172,12 @@ class GASettings:
             raise bad("generations", "must be >= 1")
         if not 1 <= self.offspring_pairs < self.population:
             raise bad("offspring_pairs", f"must lie in [1, population={self.population})")
+        if self.islands < 1 or self.population % self.islands:
+            raise bad("islands", f"must be >= 1 and divide population={self.population}")
+        if -(-self.offspring_pairs // self.islands) >= self.population // self.islands:
+            raise bad("islands", f"leaves islands of {self.population // self.islands} "
+                      f"individuals, too few for {self.offspring_pairs} offspring pairs "
+                      "a generation (each island needs more individuals than pairs)")
         for name in ("crossover_rate", "mutation_rate", "smooth_rate"):
             v = getattr(self, name)
             if v is None and name == "mutation_rate":
@@ -216,7 +231,7 @@ class GASettings:
         """The static part: shapes, schedule kind, ranking."""
         return GAConfig(population=self.population, tournament=self.tournament,
                         offspring_pairs=self.offspring_pairs, generations=self.generations,
-                        anneal=self.anneal, ranking=self.ranking)
+                        anneal=self.anneal, ranking=self.ranking, islands=self.islands)
 
     def params(self) -> GAParams:
         """The traced part: rates and step sizes."""
@@ -338,8 +353,8 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
 
     ``key``: a ``jax.random.PRNGKey``; ``strategy``, ``n_init`` and ``threshold`` may be
     traced. ``initial``: optional given paths ``(points (K, n_max, 3), counts (K,))``,
-    ``K <= population``, that take the first K places (e.g. a lawn-mower sweep; see
-    ``planner.check_inputs``); default none.
+    ``K <= population // islands``, that take the first K places of every island (e.g. a
+    lawn-mower sweep; see ``planner.check_inputs``); default none.
     """
     del params  # the initial population uses no rate
     cc, gc = cfg.cost, cfg.ga
@@ -356,8 +371,10 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
     counts = jnp.full((p,), n, jnp.int32)
     if initial is not None:
         given, given_counts = initial
-        pts = pts.at[:given.shape[0]].set(given)
-        counts = counts.at[:given.shape[0]].set(given_counts)
+        at = (jnp.arange(gc.islands)[:, None] * (p // gc.islands)
+              + jnp.arange(given.shape[0])).ravel()
+        pts = pts.at[at].set(jnp.tile(given, (gc.islands, 1, 1)))
+        counts = counts.at[at].set(jnp.tile(given_counts, gc.islands))
     ev = _score(problem, pts, counts, cc)
     cost, rank = _cost(problem, ev.raw, ev.scaled, cc, gc)
     return GAState(points=pts, counts=counts, raw=ev.raw, scaled=ev.scaled,
@@ -424,9 +441,12 @@ def step(state: GAState, problem: Problem, cfg: Config, params: GAParams, u=None
     u_pair, u_child = uniforms(state.key, state.generation, gc) if u is None else u
     lo, hi = box(terrain, mission)
 
-    # Selection and crossover of λ pairs.
-    a = ops.tournament(u_pair[:, :k], state.rank)
-    b = ops.tournament(u_pair[:, k: 2 * k], state.rank)
+    # Selection and crossover of λ pairs, pair j in island j mod islands.
+    size = gc.population // gc.islands
+    island = jnp.arange(lam) % gc.islands
+    start = island * size
+    a = ops.tournament(u_pair[:, :k], state.rank, start, size)
+    b = ops.tournament(u_pair[:, k: 2 * k], state.rank, start, size)
     c1, n1, c2, n2 = jax.vmap(ops.crossover, in_axes=(0, 0, 0, 0, 0, None))(
         u_pair[:, 2 * k], state.points[a], state.counts[a], state.points[b],
         state.counts[b], cc.min_points)
@@ -508,7 +528,8 @@ def step(state: GAState, problem: Problem, cfg: Config, params: GAParams, u=None
         kids, kn, kraw, kscaled, ksat = jax.lax.fori_loop(
             0, -(-n_mut // blk), mutate_block, (kids, kn, kraw, kscaled, ksat))
 
-    # Survivor selection: each pair's better child replaces one of the λ worst.
+    # Survivor selection: each pair's better child replaces one of the λ worst (of its
+    # island's: its i-th pair the island's i-th worst).
     all_raw = jnp.concatenate([state.raw, kraw])
     all_scaled = jnp.concatenate([state.scaled, kscaled])
     all_cost, all_rank = _cost(problem, all_raw, all_scaled, cc, gc)
@@ -516,7 +537,8 @@ def step(state: GAState, problem: Problem, cfg: Config, params: GAParams, u=None
     kid_rank = all_rank[p:]
     first = kid_rank[:lam] <= kid_rank[lam:]
     win = jnp.where(first, jnp.arange(lam), jnp.arange(lam) + lam)
-    _, worst = jax.lax.top_k(all_rank[:p], lam)
+    _, worst = jax.lax.top_k(all_rank[:p].reshape(gc.islands, size), -(-lam // gc.islands))
+    worst = start + worst[island, jnp.arange(lam) // gc.islands]
     points = state.points.at[worst].set(kids[win])
     counts = state.counts.at[worst].set(kn[win])
     raw = state.raw.at[worst].set(kraw[win])

@@ -36,11 +36,13 @@ __all__ = [
 OP_NONE, OP_UPDATE, OP_INSERT, OP_DELETE, OP_SMOOTH = 0, 1, 2, 3, 4
 
 
-def tournament(u: jax.Array, cost: jax.Array) -> jax.Array:
-    """Tournament winners ``(num,)``: for each row of uniforms ``u`` ``(num, size)``, the
-    lowest-cost of ``size`` entrants drawn uniformly (with replacement) from the population."""
-    n = cost.shape[0]
-    entrants = jnp.minimum((u * n).astype(jnp.int32), n - 1)
+def tournament(u: jax.Array, cost: jax.Array, start: jax.Array | int = 0,
+               size: int | None = None) -> jax.Array:
+    """Tournament winners ``(num,)``: for each row of uniforms ``u`` ``(num, entrants)``,
+    the lowest-cost of the entrants drawn uniformly (with replacement) from the population,
+    or from its ``size`` individuals from ``start`` (``(num,)`` or one; an island's)."""
+    n = cost.shape[0] if size is None else size
+    entrants = jnp.reshape(start, (-1, 1)) + jnp.minimum((u * n).astype(jnp.int32), n - 1)
     return jnp.take_along_axis(entrants, jnp.argmin(cost[entrants], axis=1)[:, None], 1)[:, 0]
 
 

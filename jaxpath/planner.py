@@ -32,7 +32,7 @@ from jax.sharding import PartitionSpec as P
 
 from jaxpath import ga, io, polish
 from jaxpath.backend import ONCE_OPTIONS, SCAN_OPTIONS, Program
-from jaxpath.certify import certify, clearance_rates, compile_ahead, sample_count
+from jaxpath.certify import Certificate, certify, clearance_rates, compile_ahead, sample_count
 from jaxpath.costs import CostSettings, check_population, evaluate_population
 from jaxpath.ga import Config, GASettings, GAState, Problem, Records
 from jaxpath.mission import Mission, box
@@ -158,21 +158,43 @@ def _thousands(need: int) -> int:
 
 
 CANDIDATES = 16
-"""Each run's best-ranked individuals that :func:`result_of` re-checks and certifies."""
+"""Each run's best-ranked individuals that :func:`result_of` re-checks and certifies (shared
+among its islands)."""
+
+
+def _candidates(gs: GASettings) -> int:
+    """Candidates per island (:data:`CANDIDATES` shared among them)."""
+    size = gs.population // gs.islands
+    return max(1, min(CANDIDATES // gs.islands, size))
+
+
+def _islands_as_runs(state: GAState, islands: int) -> GAState:
+    """Each run's islands as runs of their own, run-major: ``(B, P, ...)`` population leaves
+    become ``(B * islands, P // islands, ...)``, the run's scalars repeat."""
+    runs, pop = state.rank.shape
+
+    def split(x):
+        x = np.asarray(x)
+        if x.ndim >= 2 and x.shape[:2] == (runs, pop):
+            return x.reshape(runs * islands, pop // islands, *x.shape[2:])
+        return np.repeat(x, islands, axis=0)
+
+    return jax.tree.map(split, state)
 
 
 def _candidates_terrain(terrain: Terrain, k: int) -> Terrain:
     """The terrain of each run's ``k`` candidates: the terrain, or a batch's k times over."""
-    if terrain.heights.ndim == 2:
+    if terrain.heights.ndim == 2 or k == 1:
         return terrain
     return jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), terrain)
 
 
-def _compile_dense_ahead(terrain: Terrain, cs: CostSettings, runs: int, population: int) -> None:
+def _compile_dense_ahead(terrain: Terrain, cs: CostSettings, gs: GASettings, runs: int) -> None:
     """Compile the dense re-check of the runs' candidates at its least sample count, ``20 *
     samples`` (its count wherever the candidates' control polygons are shorter than 5 S
     cells: nearly always), so that a thread can compile it while other work runs."""
-    k = min(CANDIDATES, population)
+    terrain = _candidates_terrain(terrain, gs.islands)
+    runs, k = runs * gs.islands, _candidates(gs)
     dense = cs.replace(samples=_thousands(20 * cs.samples), margin=0.0)
     # The candidates' terrains as _pick_best makes them (a spec would lower for a placed
     # array, and the call's are not: it would compile again).
@@ -270,9 +292,11 @@ def _pack_initial(paths, src: np.ndarray, dst: np.ndarray, cs: CostSettings,
     """Given initial paths (each ``(n_i, 3)`` control points from the source to the
     destination) padded like the GA's: ``(points (K, max_points, 3) float32, counts (K,))``."""
     paths = [np.asarray(p, np.float64) for p in paths]
-    if not 1 <= len(paths) <= gs.population:
-        raise ValueError(f"initial_paths: give 1 to population={gs.population} paths, got "
-                         f"{len(paths)}")
+    most = gs.population // gs.islands  # every island takes them all
+    if not 1 <= len(paths) <= most:
+        per = f" in islands={gs.islands}, each takes them all" if gs.islands > 1 else ""
+        raise ValueError(f"initial_paths: give 1 to {most} paths (population="
+                         f"{gs.population}{per}), got {len(paths)}")
     pts = np.repeat(np.repeat(dst[None, None].astype(np.float32), cs.max_points, 1),
                     len(paths), 0)
     for i, p in enumerate(paths):
@@ -601,7 +625,7 @@ def evolve(inputs: Inputs, *, chunk: int | None = None, progress: bool = False,
         if picks:
             compile_ahead(inputs.terrain, cs.max_points)
         if picks and not (batched and picks != n):  # (a batch's terrains are the runs')
-            _compile_dense_ahead(inputs.terrain, cs, picks, gs.population)
+            _compile_dense_ahead(inputs.terrain, cs, gs, picks)
         ahead.result()
         history = []
     done = sum(int(np.asarray(h.best_cost).shape[1]) for h in history)
@@ -690,8 +714,8 @@ def _with_rows(a: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarra
     return a
 
 
-def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, n_dense, cert, *,
-                 margin: float, samples: int):
+def _polish_best(inputs: Inputs, terrain: Terrain, points: np.ndarray, counts: np.ndarray,
+                 n_dense, cert, *, margin: float, samples: int):
     """Polish each run's best path (:func:`jaxpath.polish.polish` with this ``margin`` and
     curve ``samples``, kept
     out of the no-fly zones and within the flight limits of the constraint terms) and check
@@ -702,7 +726,7 @@ def _polish_best(inputs: Inputs, points: np.ndarray, counts: np.ndarray, n_dense
     from jaxpath.costs.limits import Climb, TurnRadius
     from jaxpath.costs.zones import NoFly
 
-    cs, gs, terrain = inputs.cost_settings, inputs.ga_settings, inputs.terrain
+    cs, gs = inputs.cost_settings, inputs.ga_settings
     batched = terrain.heights.ndim == 3
     lo, hi = jax.device_get(jax.vmap(box, in_axes=(0, None))(terrain, inputs.mission)
                             if batched else box(terrain, inputs.mission))
@@ -728,48 +752,89 @@ def _objectives(scaled: np.ndarray, terms) -> np.ndarray:
     return np.asarray(scaled, np.float64) @ w
 
 
+def _best_islands(cur: dict, cert: Certificate, islands: int,
+                  terms) -> tuple[dict, Certificate]:
+    """Each run's best island of ``cur`` (per-island rows, run-major) and ``cert``: the safe
+    ones first (certified and dense-feasible), by their objectives; then the dense-feasible,
+    then the rest, by the GA's rank (over the whole population, so the islands' compare)."""
+    dense_ok = cur["dense_sat"].all(axis=1)
+    safe = cert.certified & dense_ok
+    tier = np.where(safe, 0, np.where(dense_ok, 1, 2)).reshape(-1, islands)
+    score = np.where(safe, _objectives(cur["scaled"], terms), cur["rank"]).reshape(-1, islands)
+    best = np.lexsort((score, tier), axis=1)[:, 0]
+    keep = np.arange(best.size) * islands + best
+
+    def at(x):
+        return np.asarray(x)[keep]
+
+    return {name: at(v) for name, v in cur.items()}, jax.tree.map(at, cert)
+
+
 def result_of(evo: Evolution, t0: float | None = None) -> Result:
     """Each run's best (dense-checked, certified; polished where the settings ask) path, as
     a :class:`~jaxpath.result.Result`; ``t0``: the ``time.perf_counter()`` the run started
     at (for ``wall_s``)."""
     inputs, state = evo.inputs, evo.state
-    cs = inputs.cost_settings
-    b, dense, dense_sat, n_dense, cert = _pick_best(inputs.terrain, state, cs)
-    rows = np.arange(inputs.seeds.size)
+    cs, islands = inputs.cost_settings, inputs.ga_settings.islands
     terms = cs.terms()
-    points, counts = state.points[rows, b], state.counts[rows, b]
-    raw, satisfied = state.raw[rows, b], state.satisfied[rows, b]
-    scaled, cost = state.scaled[rows, b], state.cost[rows, b].astype(np.float64)
-    kept = np.zeros(rows.size, bool)
+    # Each island's best path is picked and checked as a run's own, and takes the first
+    # polish pass; then each run keeps its best island's (islands settle on different ways
+    # through the terrain, which no polish changes, and the GA's lengths do not tell which
+    # polishes shortest: midpoint terrain seed 5, 16 runs of 4 islands, choosing by the
+    # polished paths +0.49% -> -0.33% over the reference).
+    terrain = _candidates_terrain(inputs.terrain, islands)
+    sub = _islands_as_runs(state, islands)
+    b, dense, dense_sat, n_dense, cert = _pick_best(terrain, sub, cs,
+                                                    _candidates(inputs.ga_settings))
+    rows, ways = np.arange(sub.rank.shape[0]), islands  # rows a run has
+    cur = {"points": sub.points[rows, b], "counts": sub.counts[rows, b],
+           "raw": sub.raw[rows, b], "satisfied": sub.satisfied[rows, b],
+           "scaled": sub.scaled[rows, b], "cost": sub.cost[rows, b].astype(np.float64),
+           "dense": np.asarray(dense), "dense_sat": np.asarray(dense_sat),
+           "rank": sub.rank[rows, b], "kept": np.zeros(rows.size, bool)}
     passes = polish.PASSES_BAND if inputs.ga_settings.polish_steps else ()
     # The first pass starts from the GA's curves on as many control points as keep them.
     # Both passes take the samples of the GA's control polygons (which bound the GA's
     # curves, and a kept polish only shortens them): one program for both passes, whatever
     # the refinement and the first pass make of the polygons.
-    start = polish.refined(points, counts) if passes else None
-    samples = polish.polish_samples(inputs.terrain, points, counts) if passes else 0
-    for share in passes:
+    if passes:
+        cur["start"], cur["start_counts"] = polish.refined(cur["points"], cur["counts"])
+        samples = polish.polish_samples(inputs.terrain, cur["points"], cur["counts"])
+    for i, share in enumerate(passes):
         # Each pass starts from the last kept path; a polished path replaces it where it is
         # safe and its objectives (the length; a coverage, a soft sight) are no worse, or
         # where the kept one is not safe.
-        safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = _polish_best(
-            inputs, *start, n_dense, cert, margin=share * (cs.d_max - cs.d_min),
-            samples=samples)
-        was_safe = cert.certified & np.asarray(dense_sat).all(axis=1)
-        better = _objectives(e_scaled, terms) <= _objectives(scaled, terms) + 1e-9
+        # An island's rows of every run at a time (the last pass has one row a run), so
+        # that all calls share one shape: the second pass compiles nothing (on 16 runs of
+        # 4 islands, 64 rows then 16 compiled again, 4 s).
+        blocks = [_polish_best(inputs, inputs.terrain, cur["start"][j::ways],
+                               cur["start_counts"][j::ways], n_dense, cert,
+                               margin=share * (cs.d_max - cs.d_min), samples=samples)
+                  for j in range(ways)]
+        safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = jax.tree.map(
+            lambda *x: np.stack(x, axis=1).reshape(-1, *np.shape(x[0])[1:]), *blocks)
+        was_safe = cert.certified & cur["dense_sat"].all(axis=1)
+        better = _objectives(e_scaled, terms) <= _objectives(cur["scaled"], terms) + 1e-9
         now = safe & (better | ~was_safe)
-        kept |= now
+        cur["kept"] = cur["kept"] | now
 
         def pick(new, old, now=now):
             k = now.reshape(-1, *([1] * (np.ndim(old) - 1)))
             return np.where(k, np.asarray(new).astype(np.asarray(old).dtype), old)
 
-        points, counts = pick(q, points), pick(m, counts)
-        start = pick(q, start[0]), pick(m, start[1])
-        raw, satisfied = pick(e_raw, raw), pick(e_sat, satisfied)
-        scaled, cost = pick(e_scaled, scaled), pick(e_cost, cost)
-        dense, dense_sat = pick(q_raw, dense), pick(q_sat, dense_sat)
+        for name, new in (("points", q), ("counts", m), ("start", q), ("start_counts", m),
+                          ("raw", e_raw), ("satisfied", e_sat), ("scaled", e_scaled),
+                          ("cost", e_cost), ("dense", q_raw), ("dense_sat", q_sat)):
+            cur[name] = pick(new, cur[name])
         cert = jax.tree.map(pick, q_cert, cert)
+        if i == 0 and islands > 1:
+            cur, cert = _best_islands(cur, cert, islands, terms)
+            ways = 1
+    if not passes and islands > 1:
+        cur, cert = _best_islands(cur, cert, islands, terms)
+    points, counts, raw, satisfied = cur["points"], cur["counts"], cur["raw"], cur["satisfied"]
+    scaled, cost, dense, dense_sat = cur["scaled"], cur["cost"], cur["dense"], cur["dense_sat"]
+    kept = cur["kept"]
     if cs.normalisation == "population":  # over the final population, as the GA ranked
         lo, hi = state.raw.min(axis=1), state.raw.max(axis=1)
         span = hi - lo

@@ -90,11 +90,14 @@ dense-feasible with the step limit, 0 of 4 without."""
 
 SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
                      ranking="feasible_first", mutation_rate=0.3, smooth_rate=0.5,
-                     polish_steps=200)
+                     islands=2, polish_steps=200)
 """Safe mode, GA side: λ = 12 pairs a generation, insert/delete/update at rate 0.3 with
-half the mutations smoothing, feasible-first ranking, and each run's best path polished in
+half the mutations smoothing, feasible-first ranking, two islands of 100 (each run keeps
+the better island's path: on rugged terrain the islands often take different ways, and a
+single population settles on one, not always the shortest), and the best paths polished in
 two passes of 200 gradient steps (:mod:`jaxpath.polish`, a tenth then 3% of the band
-inside its edges; kept where it stays safe and gets no longer)."""
+inside its edges; kept where it stays safe and gets no longer; the first pass polishes
+each island's path, the second the run's kept one)."""
 
 PAPER_COST = CostSettings()
 """The paper's cost settings (the library's defaults)."""

@@ -98,7 +98,7 @@ def test_modes_are_frozen_presets():
                                              ground_clearance=True)
     assert presets.SAFE_GA == GASettings(
         offspring_pairs=12, strategy="random_insert_delete_update", ranking="feasible_first",
-        mutation_rate=0.3, smooth_rate=0.5, polish_steps=200)
+        mutation_rate=0.3, smooth_rate=0.5, islands=2, polish_steps=200)
     with pytest.raises(TypeError):
         presets.MODES["fast"] = presets.MODES["safe"]  # read-only
     with pytest.raises(dataclasses.FrozenInstanceError):
