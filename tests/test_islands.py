@@ -131,3 +131,21 @@ def test_more_initial_paths_than_an_island_holds_are_refused():
     with pytest.raises(ValueError, match="1 to 8 paths.*islands=4.*got 9"):
         planner.check_inputs(TERRAIN, SRC, DST, CS, GS, [0], initial_paths=[seed] * 9)
     planner.check_inputs(TERRAIN, SRC, DST, CS, GS, [0], initial_paths=[seed] * 8)
+
+
+def test_a_batch_of_terrains_keeps_each_runs_own_islands():
+    # Run i of a batch of terrains picks, polishes and keeps its islands on terrain i.
+    other = jaxpath.terrain.hill(size=32, iterations=20, min_radius=3, max_radius=10,
+                                 height_range=30.0, seed=2)
+    stack = jax.tree.map(lambda a, b: jnp.stack([a, b]), TERRAIN, other)
+    src, dst = (1.0, 1.0, 40.0), (30.0, 30.0, 40.0)
+    cs = SAFE_COST.replace(d_min=2.0, d_max=40.0, samples=32, min_points=4, max_points=8)
+    gs = SAFE_GA.replace(population=32, generations=30, n_init=5, offspring_pairs=4,
+                         polish_steps=10)
+    both = jaxpath.run(stack, src, dst, cs, gs, [0, 0])
+    for i, t in enumerate((TERRAIN, other)):
+        alone = jaxpath.run(t, src, dst, cs, gs, [0])
+        np.testing.assert_array_equal(both.best_points[i], alone.best_points[0])
+        np.testing.assert_array_equal(both.dense[i], alone.dense[0])
+        np.testing.assert_array_equal(both.certificate.certified[i],
+                                      alone.certificate.certified[0])
