@@ -122,7 +122,8 @@ class GASettings:
         evolve apart and each can settle on its own way through the terrain. The records
         compare the whole population; :func:`jaxpath.run` picks, checks and polishes each
         island's best path and keeps the run's safest, shortest one. ``population`` must be
-        a multiple of it.
+        a multiple of it. With ``population`` normalisation the costs are normalised over
+        the whole population, so the islands share their scale.
       polish_steps: gradient steps of each pass of the local polish of each run's best
         path after the GA (:mod:`jaxpath.polish`, two passes at the margins of
         :data:`jaxpath.polish.PASSES_BAND`; 0, the paper: none; static). A polished path
@@ -173,11 +174,14 @@ class GASettings:
         if not 1 <= self.offspring_pairs < self.population:
             raise bad("offspring_pairs", f"must lie in [1, population={self.population})")
         if self.islands < 1 or self.population % self.islands:
-            raise bad("islands", f"must be >= 1 and divide population={self.population}")
-        if -(-self.offspring_pairs // self.islands) >= self.population // self.islands:
+            raise bad("islands", f"must be >= 1 and divide population={self.population} "
+                      "(islands=1 takes any population)")
+        per = -(-self.offspring_pairs // self.islands)
+        if per >= self.population // self.islands:
             raise bad("islands", f"leaves islands of {self.population // self.islands} "
-                      f"individuals, too few for {self.offspring_pairs} offspring pairs "
-                      "a generation (each island needs more individuals than pairs)")
+                      f"individuals, too few: each breeds up to {per} of the "
+                      f"{self.offspring_pairs} offspring pairs a generation and needs more "
+                      "individuals than that")
         for name in ("crossover_rate", "mutation_rate", "smooth_rate"):
             v = getattr(self, name)
             if v is None and name == "mutation_rate":
@@ -371,6 +375,9 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
     counts = jnp.full((p,), n, jnp.int32)
     if initial is not None:
         given, given_counts = initial
+        if given.shape[0] > p // gc.islands:
+            raise ValueError(f"{given.shape[0]} initial paths: an island of "
+                             f"{p // gc.islands} holds at most that many")
         at = (jnp.arange(gc.islands)[:, None] * (p // gc.islands)
               + jnp.arange(given.shape[0])).ravel()
         pts = pts.at[at].set(jnp.tile(given, (gc.islands, 1, 1)))

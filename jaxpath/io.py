@@ -237,8 +237,17 @@ def load_checkpoint(path, seeds, strategies, cs: CostSettings, gs: GASettings):
         ):
             raise ValueError(f"{path} is not a jaxpath checkpoint of version {FORMAT_VERSION} "
                              f"(version {meta.get('format_version')!r})")
-        if json.loads(json.dumps(settings_dict(cs, gs))) != meta["settings"]:
-            raise ValueError(f"{path} was written with other settings: {meta['settings']}")
+        # A GA field added since the checkpoint was written (islands) takes its default,
+        # which is the GA the checkpoint ran.
+        stored = {"cost": meta["settings"]["cost"],
+                  "ga": {**dataclasses.asdict(GASettings()), **meta["settings"]["ga"]}}
+        want = json.loads(json.dumps(settings_dict(cs, gs)))
+        if json.loads(json.dumps(stored)) != want:
+            differ = [f"{part}.{k}" for part in ("cost", "ga")
+                      for k in sorted(set(want[part]) | set(stored[part]))
+                      if want[part].get(k) != json.loads(json.dumps(stored[part])).get(k)]
+            raise ValueError(f"{path} was written with other settings ({', '.join(differ)} "
+                             f"differ): {meta['settings']}")
         if not np.array_equal(z["seeds"], seeds) or not np.array_equal(z["strategies"],
                                                                        strategies):
             raise ValueError(f"{path} was written for other seeds or strategies")

@@ -4,6 +4,7 @@ best island's polished path."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -149,3 +150,29 @@ def test_a_batch_of_terrains_keeps_each_runs_own_islands():
         np.testing.assert_array_equal(both.dense[i], alone.dense[0])
         np.testing.assert_array_equal(both.certificate.certified[i],
                                       alone.certificate.certified[0])
+
+
+def test_a_checkpoint_from_before_islands_resumes_as_one_island(tmp_path):
+    # A checkpoint whose settings have no `islands` (written before they existed) ran one
+    # island: it resumes with islands=1 and is refused, naming the field, with 2.
+    gs = GS.replace(islands=1, generations=4)
+    ck = tmp_path / "ck.npz"
+    full = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [0, 1], chunk=2, checkpoint=ck)
+    with np.load(ck) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta"]))
+    del meta["settings"]["ga"]["islands"]
+    arrays["meta"] = np.asarray(json.dumps(meta))
+    np.savez(ck, **arrays)
+    resumed = jaxpath.run(TERRAIN, SRC, DST, CS, gs, [0, 1], chunk=2, resume=ck)
+    np.testing.assert_array_equal(resumed.final.points, full.final.points)
+    with pytest.raises(ValueError, match=r"ga\.islands differ"):
+        jaxpath.run(TERRAIN, SRC, DST, CS, gs.replace(islands=2), [0, 1], chunk=2, resume=ck)
+
+
+def test_init_refuses_more_initial_paths_than_an_island_holds():
+    problem = ga.Problem(terrain=TERRAIN, mission=CS.mission(SRC, DST), terms=CS.terms())
+    given = jnp.zeros((9, CS.max_points, 3)), jnp.full(9, 4, jnp.int32)
+    with pytest.raises(ValueError, match="9 initial paths: an island of 8"):
+        ga.init(jax.random.PRNGKey(0), problem, ga.Config(cost=CS.config(), ga=GS.config()),
+                GS.params(), 0, 5, 5, initial=given)
