@@ -398,6 +398,7 @@ def _mode(v: Any) -> str:
 
 
 def _mode_help() -> str:
+    from jaxpath.polish import PASSES_BAND
     from jaxpath.presets import DEFAULT_MODE, SAFE_COST, SAFE_GA
 
     g, c = SAFE_GA, SAFE_COST
@@ -409,7 +410,8 @@ def _mode_help() -> str:
             f"{c.margin} margin inside the band (a tenth of the band on terrain files), curve "
             f"samples at most {c.max_step_cells:g} cells apart and the band's floor over the "
             "ground at each, each run's best path polished "
-            f"(two passes of {g.polish_steps} steps); or 'paper'{default['paper']}: "
+            f"({len(PASSES_BAND)} passes of {g.polish_steps} steps); or "
+            f"'paper'{default['paper']}: "
             "jaxpath.presets.PAPER_COST and PAPER_GA, the paper's steady-state GA (the "
             "library's defaults). The terrain's setup, the config and the settings flags "
             "override either; the settings below show both modes' defaults")

@@ -125,7 +125,7 @@ class GASettings:
         a multiple of it. With ``population`` normalisation the costs are normalised over
         the whole population, so the islands share their scale.
       polish_steps: gradient steps of each pass of the local polish of each run's best
-        path after the GA (:mod:`jaxpath.polish`, two passes at the margins of
+        path after the GA (:mod:`jaxpath.polish`, a pass at each of the margins of
         :data:`jaxpath.polish.PASSES_BAND`; 0, the paper: none; static). A polished path
         replaces the kept one only where it is safe and no longer.
 

@@ -91,14 +91,16 @@ MARGIN_BAND = 0.1
 certificate's default tolerance, so that the accepted iterates (at least half the margin
 inside) keep well clear of the band's edges where the GA's path is rough (with a
 twentieth, 5, 7 and 4 of 8 polished paths on the Jacksboro missions were certified)."""
-PASSES_BAND = (MARGIN_BAND, 0.03)
+PASSES_BAND = (MARGIN_BAND, 0.03, 0.015)
 """The margins, as shares of the band, of the polish passes :func:`jaxpath.run` makes, each
 from the path the last one kept (the GA's, on :func:`refined` control points, where none
 was): the first keeps a wide margin,
-the second brings the path nearer the band's edges once it is smooth (``python
+the later ones bring the path nearer the band's edges once it is smooth (``python
 scripts/quality.py --runs 40``, terrain 2: the safe mode's mean excess over the reference
-+0.63% with the first pass alone, +0.04% after both, before the refinement and the seed;
-the margin is traced, so the second pass compiles nothing)."""
++0.63% with the first pass alone, +0.04% after two, before the refinement and the seed; on
+the hill terrain of seed 7, 16 runs, against the exact two-step lattice reference, +0.53%
+after two, +0.31% after the third, +0.50% with two of 400 steps instead; the margin is
+traced, so the later passes compile nothing)."""
 LIMIT_MARGIN = 0.1
 """The flight limits' margin, a share of each limit: the penalty aims at a turn radius of
 ``(1 + LIMIT_MARGIN) r`` and angles within ``(1 - LIMIT_MARGIN) a``; an iterate counts where

@@ -95,9 +95,9 @@ SAFE_GA = GASettings(offspring_pairs=12, strategy="random_insert_delete_update",
 half the mutations smoothing, feasible-first ranking, two islands of 100 (each run keeps
 the better island's path: on rugged terrain the islands often take different ways, and a
 single population settles on one, not always the shortest), and the best paths polished in
-two passes of 200 gradient steps (:mod:`jaxpath.polish`, a tenth then 3% of the band
-inside its edges; kept where it stays safe and gets no longer; the first pass polishes
-each island's path, the second the run's kept one)."""
+three passes of 200 gradient steps (:mod:`jaxpath.polish`, a tenth, 3% then 1.5% of the
+band inside its edges; kept where it stays safe and gets no longer; the first pass polishes
+each island's path, the later ones the run's kept one)."""
 
 PAPER_COST = CostSettings()
 """The paper's cost settings (the library's defaults)."""

@@ -24,7 +24,9 @@ included) and the next ``--runs`` seeds (warm: the same compiled program). "Safe
 the certified runs (``Result.safe``). A mode's excess length is the mean length of its safe
 best paths over the independent reference, minus one: ``tests/shortest.py``'s lattice
 search in the band with string pulling (no GA, no polish), which keeps the clearance term's
-distance to the grid points as the dense re-check does.
+distance to the grid points as the dense re-check does, every segment checked exactly over
+its whole length; the shorter of the 26-neighbour lattice's and one with moves of up to two
+steps (about a minute a terrain).
 """
 
 from __future__ import annotations
@@ -106,10 +108,14 @@ def main() -> None:
     def dense_length(r: jaxpath.Result) -> np.ndarray:  # (B,) length on the dense re-check
         return r.dense[:, r.term_names.index("length")]
 
-    ref = lattice_reference(np.asarray(terrain.heights, np.float64),
-                            tuple(np.asarray(terrain.spacing, np.float64)), (0.0, 0.0), src,
-                            dst, d_min=base["d_min"], d_max=base["d_max"],
-                            neighbourhood=MODES["safe"][0].neighbourhood).length
+    # The shorter of two lattices' references, each checked exactly over its whole length
+    # (26-neighbour moves, and moves of up to two steps, whose diagonals are truer).
+    ref = min(lattice_reference(np.asarray(terrain.heights, np.float64),
+                                tuple(np.asarray(terrain.spacing, np.float64)), (0.0, 0.0),
+                                src, dst, d_min=base["d_min"], d_max=base["d_max"],
+                                neighbourhood=MODES["safe"][0].neighbourhood, reach=reach,
+                                exact=True).length
+              for reach in (1, 2))
     report = {"reference": ref, "runs": a.runs, "generations": a.generations,
               "safe_seed_path": a.seed_path, "modes": {}}
     for name, batches in results.items():

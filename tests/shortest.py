@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 from scipy.ndimage import map_coordinates
@@ -199,12 +200,93 @@ class _Band:
     once."""
 
     def __init__(self, heights, spacing, origin, d_min, d_max, neighbourhood=None,
-                 stations: Stations | None = None):
+                 stations: Stations | None = None, exact: bool = False):
         self.h, self.origin = np.asarray(heights, np.float64), origin
         self.spacing = _pair(spacing)
         self.sx, self.sy = self.spacing
         self.d_min, self.d_max, self.r = d_min, d_max, neighbourhood
         self.sight = None if stations is None else _Sight(heights, spacing, origin, stations)
+        self.exact = exact
+
+    def _pieces(self, a: np.ndarray, b: np.ndarray):
+        """Each segment ``a[e] -> b[e]`` cut where its grid coordinates cross a multiple of
+        a half (a cell's edge or midline): ``(segment (K,), t0 (K,), t1 (K,))`` of the
+        pieces, inside each of which the bilinear cell and the nearest grid point hold."""
+        ends = []
+        for c, step in ((0, self.sx), (1, self.sy)):
+            f0 = 2.0 * (a[:, c] - self.origin[c]) / step
+            f1 = 2.0 * (b[:, c] - self.origin[c]) / step
+            lo, hi = np.ceil(np.minimum(f0, f1)), np.floor(np.maximum(f0, f1))
+            n = np.maximum(hi - lo + 1, 0).astype(np.int64)
+            seg = np.repeat(np.arange(len(a)), n)
+            k = lo[seg] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = (k - f0[seg]) / (f1 - f0)[seg]
+            ok = np.isfinite(t) & (t > 0) & (t < 1)
+            ends.append((seg[ok], t[ok]))
+        seg = np.concatenate([np.arange(len(a)), np.arange(len(a))] + [e[0] for e in ends])
+        t = np.concatenate([np.zeros(len(a)), np.ones(len(a))] + [e[1] for e in ends])
+        order = np.lexsort((t, seg))
+        seg, t = seg[order], t[order]
+        same = seg[1:] == seg[:-1]
+        return seg[:-1][same], t[:-1][same], t[1:][same]
+
+    def segments_exact(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``(E,)`` bool: the whole of each segment stays in the band (and, with ``r``,
+        ``d_min`` from the grid points within ``r`` cells of the nearest one), exactly:
+        within a piece of :meth:`_pieces` the height above the bilinear ground is a
+        quadratic in the segment's parameter, and the distance to a grid point is least at
+        the piece's point nearest to it."""
+        seg, t0, t1 = self._pieces(a, b)
+        d = b - a
+        p0, p1 = a[seg] + t0[:, None] * d[seg], a[seg] + t1[:, None] * d[seg]
+        pm = 0.5 * (p0 + p1)
+        # The height above the ground at both ends and the middle fixes the quadratic.
+        ground = [p[:, 2] - self._cell_height(p, pm) for p in (p0, pm, p1)]
+        g0, gm, g1 = ground
+        c2, c1 = 2.0 * (g0 - 2.0 * gm + g1), -3.0 * g0 + 4.0 * gm - g1
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(c2 != 0, -c1 / (2.0 * c2), 0.0)
+        s = np.clip(np.nan_to_num(s), 0.0, 1.0)
+        gs = g0 + c1 * s + c2 * s * s
+        lo = np.minimum(np.minimum(g0, g1), gs)
+        hi = np.maximum(np.maximum(g0, g1), gs)
+        ok = (lo >= self.d_min) & (hi <= self.d_max)
+        if self.r is not None:
+            ok &= self._near_piece(p0, p1, pm) >= self.d_min
+        out = np.ones(len(a), bool)
+        np.logical_and.at(out, seg, ok)
+        return out
+
+    def _cell_height(self, p: np.ndarray, inside: np.ndarray) -> np.ndarray:
+        """The bilinear height at ``p`` ``(K, 3)`` over the cell that holds ``inside``."""
+        ny, nx = self.h.shape
+        fx = (p[:, 0] - self.origin[0]) / self.sx
+        fy = (p[:, 1] - self.origin[1]) / self.sy
+        ix = np.clip(np.floor((inside[:, 0] - self.origin[0]) / self.sx), 0, nx - 2).astype(int)
+        iy = np.clip(np.floor((inside[:, 1] - self.origin[1]) / self.sy), 0, ny - 2).astype(int)
+        tx, ty = fx - ix, fy - iy
+        h = self.h
+        return ((h[iy, ix] * (1 - tx) + h[iy, ix + 1] * tx) * (1 - ty)
+                + (h[iy + 1, ix] * (1 - tx) + h[iy + 1, ix + 1] * tx) * ty)
+
+    def _near_piece(self, p0: np.ndarray, p1: np.ndarray, pm: np.ndarray) -> np.ndarray:
+        """Least distance from the pieces ``p0 -> p1`` to the grid points :meth:`near` sees
+        (those within ``r`` of the grid point nearest to the piece's middle ``pm``)."""
+        ny, nx = self.h.shape
+        fx = np.clip((pm[:, 0] - self.origin[0]) / self.sx, 0.0, nx - 1.0)
+        fy = np.clip((pm[:, 1] - self.origin[1]) / self.sy, 0.0, ny - 1.0)
+        cx, cy = np.rint(fx).astype(np.int64), np.rint(fy).astype(np.int64)
+        d = p1 - p0
+        dd = np.maximum((d * d).sum(axis=1), 1e-300)
+        best = np.full(len(p0), np.inf)
+        for oy, ox in itertools.product(range(-self.r, self.r + 1), repeat=2):
+            jx, jy = np.clip(cx + ox, 0, nx - 1), np.clip(cy + oy, 0, ny - 1)
+            g = np.stack([self.origin[0] + jx * self.sx, self.origin[1] + jy * self.sy,
+                          self.h[jy, jx]], axis=1)
+            u = np.clip(((g - p0) * d).sum(axis=1) / dd, 0.0, 1.0)
+            best = np.minimum(best, np.linalg.norm(p0 + u[:, None] * d - g, axis=1))
+        return best
 
     def near(self, p: np.ndarray) -> np.ndarray:
         """Distance from points ``p`` ``(..., 3)`` to the nearest grid point ``(x, y, H)``
@@ -249,7 +331,10 @@ class _Band:
         ``checks_per_cell``; 0: the band alone) where there are stations."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         cell = min(self.sx, self.sy)
-        out = self._along(a, b, CHECKS_PER_CELL, cell, self.points_ok)
+        if self.exact:
+            out = self.segments_exact(a, b)
+        else:
+            out = self._along(a, b, CHECKS_PER_CELL, cell, self.points_ok)
         if self.sight is not None and sight_per_cell != 0 and out.any():
             per = self.sight.st.checks_per_cell if sight_per_cell is None else sight_per_cell
             for each in sorted({min(per, 1), per}):  # a coarse pass rejects most failures
@@ -278,13 +363,16 @@ def _lattice(band: _Band, stride: int, levels: int, inset: float):
     return xyz.reshape(-1, 3), (len(iy), len(ix), levels)
 
 
-def _edges(nodes: np.ndarray, shape: tuple[int, int, int], band: _Band):
-    """26-neighbour edges whose segments stay in the band (between nodes in sight, in sight
-    at :data:`LATTICE_SIGHT_CHECKS` points per cell): ``(i, j, length)`` arrays."""
+def _edges(nodes: np.ndarray, shape: tuple[int, int, int], band: _Band, reach: int = 1):
+    """Edges of moves of up to ``reach`` lattice steps along each axis (1: the 26
+    neighbours) whose segments stay in the band (between nodes in sight, in sight at
+    :data:`LATTICE_SIGHT_CHECKS` points per cell): ``(i, j, length)`` arrays."""
     idx = np.arange(nodes.shape[0]).reshape(shape)
     src, dst = [], []
-    for dy, dx, dl in itertools.product((-1, 0, 1), repeat=3):
+    for dy, dx, dl in itertools.product(range(-reach, reach + 1), repeat=3):
         if (dy, dx, dl) <= (0, 0, 0):  # each undirected move once
+            continue
+        if math.gcd(dy, dx, dl) > 1:  # the same line as a shorter move, twice
             continue
         d = (dy, dx, dl)
         a = idx[tuple(slice(max(0, -o), n - max(0, o)) for o, n in zip(d, shape, strict=True))]
@@ -404,11 +492,13 @@ def _subdivide(path: np.ndarray, parts: int) -> np.ndarray:
 
 
 def polyline_in_band(heights, spacing, origin, polyline, *, d_min: float,
-                     d_max: float, neighbourhood: int | None = None) -> bool:
+                     d_max: float, neighbourhood: int | None = None,
+                     exact: bool = False) -> bool:
     """Whether every segment of ``polyline`` ``(K, 3)`` stays in the band (checked at
-    :data:`CHECKS_PER_CELL` samples per cell; ``neighbourhood`` as in :func:`shortest`)."""
+    :data:`CHECKS_PER_CELL` samples per cell, or ``exact`` (:meth:`_Band.segments_exact`);
+    ``neighbourhood`` as in :func:`shortest`)."""
     band = _Band(heights, spacing, tuple(float(v) for v in origin), d_min, d_max,
-                 neighbourhood)
+                 neighbourhood, exact=exact)
     p = np.asarray(polyline, np.float64)
     return bool(band.segments_ok(p[:-1], p[1:]).all())
 
@@ -421,7 +511,8 @@ def in_sight(heights, spacing, origin, stations: Stations, points) -> np.ndarray
 
 def shortest(heights, spacing, origin, source, destination, *, d_min: float,
              d_max: float, neighbourhood: int | None = None, stride: int = 2, levels: int = 6,
-             passes: int = 4, sweeps: int = 12, stations: Stations | None = None) -> Reference:
+             passes: int = 4, sweeps: int = 12, stations: Stations | None = None,
+             reach: int = 1, exact: bool = False) -> Reference:
     """A near-shortest polyline from ``source`` to ``destination`` inside the band.
 
     Args:
@@ -440,11 +531,18 @@ def shortest(heights, spacing, origin, source, destination, *, d_min: float,
         vertices (``sweeps`` times, default 12), with stations slide them (:func:`_slide`),
         pull the string.
       stations: also stay in line of sight of these (default None: no sight).
+      reach: lattice moves of up to this many steps along each axis (default 1: the 26
+        neighbours; 2 finds routes whose diagonals the 26 overstate).
+      exact: check each segment over its whole length (:meth:`_Band.segments_exact`: the
+        band and the grid-point distance, in closed form per piece of a cell) instead of at
+        :data:`CHECKS_PER_CELL` samples a cell; not with ``stations``.
 
     Raises ``ValueError`` when the lattice joins no path between the endpoints.
     """
+    if exact and stations is not None:
+        raise ValueError("exact checks cover the band, not the sight")
     band = _Band(heights, spacing, tuple(float(v) for v in origin), d_min, d_max,
-                 neighbourhood, stations)
+                 neighbourhood, stations, exact=exact)
     src, dst = np.asarray(source, np.float64), np.asarray(destination, np.float64)
     if band.sight is not None and not band.sight.points_ok(np.stack([src, dst])).all():
         raise ValueError("an endpoint is out of the stations' sight")
@@ -454,7 +552,7 @@ def shortest(heights, spacing, origin, source, destination, *, d_min: float,
         return Reference(polyline=line, length=straight, lattice_length=straight,
                          straight=straight)
     nodes, shape = _lattice(band, stride, levels, inset=(d_max - d_min) / 100.0)
-    i, j, w = _edges(nodes, shape, band)
+    i, j, w = _edges(nodes, shape, band, reach)
     v = nodes.shape[0]
     radius = 1.5 * stride * max(band.sx, band.sy)
     (si, sw), (di, dw) = (_connect(p, nodes, band, radius) for p in (src, dst))

@@ -164,10 +164,10 @@ def test_the_planner_keeps_a_polished_path_only_where_it_is_safe_and_no_longer(p
     assert p.polished.all() and p.safe.all()
     ga, polished = curve_length(r.best_points, r.best_counts), curve_length(p.best_points,
                                                                           p.best_counts)
-    # The second pass, at a smaller margin, brings them within half a per cent of the
-    # reference (measured 44.60..44.61, +0.16..0.19%, from the GA's curves on 9 control points
-    # instead of 5 or 6; from the GA's own points +0.23..0.29%; after the first pass alone
-    # +1.4..1.7%).
+    # The later passes, at smaller margins, bring them within half a per cent of the
+    # reference (with two passes: 44.60..44.61, +0.16..0.19%, from the GA's curves on 9
+    # control points instead of 5 or 6; from the GA's own points +0.23..0.29%; after the
+    # first pass alone +1.4..1.7%).
     assert (polished <= ga).all() and (polished <= 1.005 * ref.length).all(), polished
     # The reported paths (on more control points than the GA's) are the ones certified.
     again = certify(BUMP, p.best_points, p.best_counts, d_min=D_MIN, d_max=D_MAX,
