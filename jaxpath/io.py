@@ -239,13 +239,14 @@ def load_checkpoint(path, seeds, strategies, cs: CostSettings, gs: GASettings):
                              f"(version {meta.get('format_version')!r})")
         # A GA field added since the checkpoint was written (islands) takes its default,
         # which is the GA the checkpoint ran.
-        stored = {"cost": meta["settings"]["cost"],
-                  "ga": {**dataclasses.asdict(GASettings()), **meta["settings"]["ga"]}}
+        stored = json.loads(json.dumps(
+            {"cost": meta["settings"]["cost"],
+             "ga": {**dataclasses.asdict(GASettings()), **meta["settings"]["ga"]}}))
         want = json.loads(json.dumps(settings_dict(cs, gs)))
-        if json.loads(json.dumps(stored)) != want:
+        if stored != want:
             differ = [f"{part}.{k}" for part in ("cost", "ga")
                       for k in sorted(set(want[part]) | set(stored[part]))
-                      if want[part].get(k) != json.loads(json.dumps(stored[part])).get(k)]
+                      if want[part].get(k) != stored[part].get(k)]
             raise ValueError(f"{path} was written with other settings ({', '.join(differ)} "
                              f"differ): {meta['settings']}")
         if not np.array_equal(z["seeds"], seeds) or not np.array_equal(z["strategies"],
