@@ -794,9 +794,9 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
            "rank": sub.rank[rows, b], "kept": np.zeros(rows.size, bool)}
     passes = polish.PASSES_BAND if inputs.ga_settings.polish_steps else ()
     # The first pass starts from the GA's curves on as many control points as keep them.
-    # Both passes take the samples of the GA's control polygons (which bound the GA's
-    # curves, and a kept polish only shortens them): one program for both passes, whatever
-    # the refinement and the first pass make of the polygons.
+    # Every pass takes the samples of the GA's control polygons (which bound the GA's
+    # curves, and a kept polish only shortens them): one program for all passes, whatever
+    # the refinement and the earlier passes make of the polygons.
     if passes:
         cur["start"], cur["start_counts"] = polish.refined(cur["points"], cur["counts"])
         samples = polish.polish_samples(inputs.terrain, cur["points"], cur["counts"])
@@ -804,9 +804,9 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
         # Each pass starts from the last kept path; a polished path replaces it where it is
         # safe and its objectives (the length; a coverage, a soft sight) are no worse, or
         # where the kept one is not safe.
-        # An island's rows of every run at a time (the last pass has one row a run), so
-        # that all calls share one shape: the second pass compiles nothing (on 16 runs of
-        # 4 islands, 64 rows then 16 compiled again, 4 s).
+        # An island's rows of every run at a time (after the first pass, one row a run),
+        # so that all calls share one shape: the later passes compile nothing (on 16 runs
+        # of 4 islands, 64 rows then 16 compiled again, 4 s).
         blocks = [_polish_best(inputs, inputs.terrain, cur["start"][j::ways],
                                cur["start_counts"][j::ways], n_dense, cert,
                                margin=share * (cs.d_max - cs.d_min), samples=samples)
