@@ -520,10 +520,12 @@ def _plan_options() -> list[_Option]:
                 "on the curve's flight-path angle at every sample (default none; "
                 "jaxpath.costs.limits.Climb)", {"metavar": "DEG"}),
         _Option("seed_path", ("--seed-path",), _boolean,
-                "put terrain-following paths into every run's initial population: along "
-                "the straight line, or with zones the detours round them on either side "
-                "that are not much longer than the shortest (jaxpath.presets.seed_paths; "
-                "default on in the safe mode; --no-seed-path turns it off)",
+                "put terrain-following paths into the runs' initial populations, each "
+                "starting an island in turn: along the straight line (with zones, the "
+                "detours round them on either side that are not much longer than the "
+                "shortest) and along the ground's two shortest ways apart "
+                "(jaxpath.presets.seed_paths; default on in the safe mode; --no-seed-path "
+                "turns it off)",
                 {"action": argparse.BooleanOptionalAction}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "

@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxpath import operators as ops
 from jaxpath import spline
@@ -357,8 +358,10 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
 
     ``key``: a ``jax.random.PRNGKey``; ``strategy``, ``n_init`` and ``threshold`` may be
     traced. ``initial``: optional given paths ``(points (K, n_max, 3), counts (K,))``,
-    ``K <= population // islands``, that take the first K places of every island (e.g. a
-    lawn-mower sweep; see ``planner.check_inputs``); default none.
+    ``K <= population // islands``, each the first of its island's places: path ``i``
+    starts island ``i mod islands``, and an island left without one starts from path ``j
+    mod K`` (:func:`_island_places`; with one island, all K first); e.g. a lawn-mower
+    sweep, or one path each way round a hill (see ``planner.check_inputs``); default none.
     """
     del params  # the initial population uses no rate
     cc, gc = cfg.cost, cfg.ga
@@ -378,16 +381,33 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
         if given.shape[0] > p // gc.islands:
             raise ValueError(f"{given.shape[0]} initial paths: an island of "
                              f"{p // gc.islands} holds at most that many")
-        at = (jnp.arange(gc.islands)[:, None] * (p // gc.islands)
-              + jnp.arange(given.shape[0])).ravel()
-        pts = pts.at[at].set(jnp.tile(given, (gc.islands, 1, 1)))
-        counts = counts.at[at].set(jnp.tile(given_counts, gc.islands))
+        at, which = _island_places(given.shape[0], gc.islands, p // gc.islands)
+        pts = pts.at[at].set(given[which])
+        counts = counts.at[at].set(given_counts[which])
     ev = _score(problem, pts, counts, cc)
     cost, rank = _cost(problem, ev.raw, ev.scaled, cc, gc)
     return GAState(points=pts, counts=counts, raw=ev.raw, scaled=ev.scaled,
                    satisfied=ev.satisfied, cost=cost, rank=rank, key=key,
                    generation=jnp.int32(0), strategy=jnp.asarray(strategy, jnp.int32),
                    threshold=jnp.asarray(threshold, jnp.int32))
+
+
+def _island_places(k: int, islands: int, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``k`` given paths go in a population of ``islands`` islands of ``size``:
+    ``(places, which)``, path ``which[i]`` at row ``places[i]``. Path ``i`` starts island
+    ``i mod islands`` (so that islands start on different ways through the terrain and keep
+    them: each breeds apart); an island left without one starts from path ``j mod k``.
+
+    Example:
+      >>> [a.tolist() for a in _island_places(3, 2, 10)]
+      [[0, 1, 10], [0, 2, 1]]
+    """
+    places, which = [], []
+    for j in range(islands):
+        mine = list(range(j, k, islands)) or [j % k]
+        places += [j * size + r for r in range(len(mine))]
+        which += mine
+    return np.asarray(places), np.asarray(which)
 
 
 def _choose_ops(u_rate, u_op, counts, strategy, rate, threshold, smooth_rate):

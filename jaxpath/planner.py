@@ -777,16 +777,18 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     inputs, state = evo.inputs, evo.state
     cs, islands = inputs.cost_settings, inputs.ga_settings.islands
     terms = cs.terms()
-    # Each island's best path is picked and checked as a run's own, and takes the first
-    # polish pass; then each run keeps its best island's (islands settle on different ways
-    # through the terrain, which no polish changes, and the GA's lengths do not tell which
-    # polishes shortest: midpoint terrain seed 5, 16 runs of 4 islands, choosing by the
-    # polished paths +0.49% -> -0.33% over the reference).
+    # Each island's best path is picked, checked and polished as a run's own; then each
+    # run keeps its best island's (islands settle on different ways through the terrain,
+    # which no polish changes, and neither the GA's lengths nor the first pass's tell
+    # which polishes shortest: midpoint terrain seed 5, 16 runs of 2 islands seeded with
+    # the line and the ground's shortest way, choosing after the first pass +0.86%, after
+    # the last +0.80% over the reference; 4 islands by GA rank +0.50%, by the polished
+    # paths -0.33% against an older reference).
     terrain = _candidates_terrain(inputs.terrain, islands)
     sub = _islands_as_runs(state, islands)
     b, dense, dense_sat, n_dense, cert = _pick_best(terrain, sub, cs,
                                                     _candidates(inputs.ga_settings))
-    rows, ways = np.arange(sub.rank.shape[0]), islands  # rows a run has
+    rows = np.arange(sub.rank.shape[0])  # a row per island of each run
     cur = {"points": sub.points[rows, b], "counts": sub.counts[rows, b],
            "raw": sub.raw[rows, b], "satisfied": sub.satisfied[rows, b],
            "scaled": sub.scaled[rows, b], "cost": sub.cost[rows, b].astype(np.float64),
@@ -800,17 +802,17 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
     if passes:
         cur["start"], cur["start_counts"] = polish.refined(cur["points"], cur["counts"])
         samples = polish.polish_samples(inputs.terrain, cur["points"], cur["counts"])
-    for i, share in enumerate(passes):
+    for share in passes:
         # Each pass starts from the last kept path; a polished path replaces it where it is
         # safe and its objectives (the length; a coverage, a soft sight) are no worse, or
         # where the kept one is not safe.
-        # An island's rows of every run at a time (after the first pass, one row a run),
-        # so that all calls share one shape: the later passes compile nothing (on 16 runs
-        # of 4 islands, 64 rows then 16 compiled again, 4 s).
-        blocks = [_polish_best(inputs, inputs.terrain, cur["start"][j::ways],
-                               cur["start_counts"][j::ways], n_dense, cert,
+        # An island's rows of every run at a time, so that all calls share one shape: the
+        # later passes compile nothing (on 16 runs of 4 islands, 64 rows then 16 compiled
+        # again, 4 s).
+        blocks = [_polish_best(inputs, inputs.terrain, cur["start"][j::islands],
+                               cur["start_counts"][j::islands], n_dense, cert,
                                margin=share * (cs.d_max - cs.d_min), samples=samples)
-                  for j in range(ways)]
+                  for j in range(islands)]
         safe, q, m, q_raw, q_sat, q_cert, e_raw, e_sat, e_scaled, e_cost = jax.tree.map(
             lambda *x: np.stack(x, axis=1).reshape(-1, *np.shape(x[0])[1:]), *blocks)
         was_safe = cert.certified & cur["dense_sat"].all(axis=1)
@@ -827,10 +829,7 @@ def result_of(evo: Evolution, t0: float | None = None) -> Result:
                           ("cost", e_cost), ("dense", q_raw), ("dense_sat", q_sat)):
             cur[name] = pick(new, cur[name])
         cert = jax.tree.map(pick, q_cert, cert)
-        if i == 0 and islands > 1:
-            cur, cert = _best_islands(cur, cert, islands, terms)
-            ways = 1
-    if not passes and islands > 1:
+    if islands > 1:
         cur, cert = _best_islands(cur, cert, islands, terms)
     points, counts, raw, satisfied = cur["points"], cur["counts"], cur["raw"], cur["satisfied"]
     scaled, cost, dense, dense_sat = cur["scaled"], cur["cost"], cur["dense"], cur["dense_sat"]

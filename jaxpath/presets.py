@@ -376,7 +376,8 @@ def fit_to_mission(cs: CostSettings, terrain, source, destination, *,
 
 def terrain_following(terrain, source, destination, cs: CostSettings,
                       points: int | None = None, *, zones: Sequence = (),
-                      side: float = 1.0, buffer: float | None = None) -> np.ndarray:
+                      side: float = 1.0, buffer: float | None = None,
+                      ground: int | None = None) -> np.ndarray:
     """A path to seed the GA with: ``(points, 3)`` control points from ``source`` to
     ``destination`` whose curve keeps out of ``zones`` and, where the terrain allows it,
     inside the band narrowed by the margin.
@@ -385,13 +386,16 @@ def terrain_following(terrain, source, destination, cs: CostSettings,
     (:mod:`jaxpath.zones`; a prism by its circumscribed circle about its vertices' mean) on
     an arc of a circle ``buffer + cell`` wider than it, to the left of the line for
     ``side > 0``, to the right for ``side < 0``, on the side the line already passes for
-    ``side == 0``; seed one path each way. The control points lie evenly along it, and the
-    arcs are widened until the clamped spline (which cuts the arcs' corners) keeps
-    ``buffer + cell / 2`` from every zone. The heights (:func:`band_heights`): least squares
-    to the band's middle on a dense curve, reweighted until the curve's height above the
-    ground, and its distance to the grid points the clearance term's f21 sees, lie inside
-    ``[d_min + margin, d_max - margin]`` (where one control point per ``points`` cannot
-    follow the ground, the least-violating fit).
+    ``side == 0``; seed one path each way. With ``ground = i``, the route is instead the
+    ground's i-th way (:func:`ground_routes`; 0: the shortest), round the zones' circles
+    (the straight line or detour where it has no such way). The control points lie
+    evenly along it, and the arcs (or circles) are widened until the clamped spline
+    (which cuts the corners) keeps ``buffer + cell / 2`` from every zone. The heights
+    (:func:`band_heights`): least squares to the band's middle on a dense curve,
+    reweighted until the curve's height above the ground, and its distance to the grid
+    points the clearance term's f21 sees, lie inside ``[d_min + margin, d_max - margin]``
+    (where one control point per ``points`` cannot follow the ground, the least-violating
+    fit).
 
     ``points``: default three quarters of ``cs.max_points`` (room for the GA's insertions),
     at least ``cs.min_points``. ``buffer``: how far out of the zones (metres; default
@@ -418,7 +422,7 @@ def terrain_following(terrain, source, destination, cs: CostSettings,
         n, cs.max_points, SEED_COUNT_TRIES).round().astype(int).tolist()})
     best, worst = None, np.inf
     for k in tries:  # more points where k cannot follow the ground
-        xy = _plan_points(terrain, a[:2], b[:2], discs, k, buffer, side)
+        xy = _plan_points(terrain, a[:2], b[:2], discs, k, buffer, side, ground)
         z, out = band_heights(terrain, xy, a[2], b[2], cs.d_min + cs.margin,
                               cs.d_max - cs.margin, neighbourhood=cs.neighbourhood)
         if out < worst:
@@ -437,26 +441,45 @@ SEED_DETOUR_SLACK = 1.1
 
 def seed_paths(terrain, source, destination, cs: CostSettings, *, zones: Sequence = (),
                buffer: float | None = None) -> list[np.ndarray]:
-    """The paths the command line seeds the GA with (``jaxpath.run(..., initial_paths=)``):
-    one :func:`terrain_following` path without zones; with zones, the detours to the left,
-    to the right and on the nearer side of each (``side`` +1, -1, 0), without those more
-    than :data:`SEED_DETOUR_SLACK` times as long as the shortest (a seed on the far side of
-    the zones draws runs to a long way round).
+    """The paths the command line seeds the GA with (``jaxpath.run(..., initial_paths=)``),
+    each a :func:`terrain_following` path: without zones, along the straight line and along
+    the ground's shortest way (``geodesic``); with zones, the detours to the left, to the
+    right and on the nearer side of each (``side`` +1, -1, 0), without those more than
+    :data:`SEED_DETOUR_SLACK` times as long as the shortest (a seed on the far side of the
+    zones draws runs to a long way round), and the ground's shortest way round them, second.
+
+    With islands (``GASettings.islands``), path ``i`` starts island ``i mod islands``: the
+    islands start on different ways and the run keeps the best. The straight line and the
+    ground's shortest way differ where a valley or a ridge lies across the line: on the
+    paper's hill terrain seed 2 the line dips into a valley that the shortest path skirts
+    (16 runs of 2 islands: +1.10% -> +0.06% over the reference without and with the
+    ground's way; ``docs/design.md``, "Which way round").
 
     Example:
       >>> from jaxpath.terrain import Terrain
       >>> from jaxpath.zones import Cylinder
       >>> t = Terrain.from_array(np.zeros((40, 40)))
       >>> len(seed_paths(t, (2, 20, 15), (37, 20, 15), SAFE_COST,
-      ...                zones=[Cylinder((19.5, 20.0), 4.0)]))  # left and right alike
-      3
+      ...                zones=[Cylinder((19.5, 20.0), 4.0)]))  # 3 detours, 2 ground ways
+      5
     """
     sides = (1.0, -1.0, 0.0) if zones else (1.0,)
     paths = [terrain_following(terrain, source, destination, cs, zones=zones, side=side,
                                buffer=buffer) for side in sides]
     lengths = np.array([np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in paths])
-    return [p for p, n in zip(paths, lengths, strict=True)
-            if n <= SEED_DETOUR_SLACK * lengths.min()]
+    paths = [p for p, n in zip(paths, lengths, strict=True)
+             if n <= SEED_DETOUR_SLACK * lengths.min()]
+    a, b = (np.asarray(v, np.float64)[:2] for v in (source, destination))
+    cell = float(np.min(np.asarray(terrain.spacing, np.float64)))
+    wide = _discs(zones) + (0.0, 0.0, float(cs.margin if buffer is None else buffer) + cell)
+    ways = len(ground_routes(terrain, a, b, wide, SEED_GROUND_WAYS))  # the zones may close all
+    ground = [terrain_following(terrain, source, destination, cs, zones=zones, buffer=buffer,
+                                ground=i) for i in range(ways)]
+    return paths + ground
+
+
+#: :func:`seed_paths` seeds this many of the ground's ways (:func:`ground_routes`).
+SEED_GROUND_WAYS = 2
 
 
 #: The seed's dense curve: samples per control point (:func:`terrain_following`), the
@@ -468,17 +491,21 @@ SEED_COUNT_TRIES = 4
 
 
 def _plan_points(terrain, a: np.ndarray, b: np.ndarray, discs: np.ndarray, n: int,
-                 buffer: float, side: float) -> np.ndarray:
-    """``(n, 2)`` control points evenly along :func:`detour_route`, its arcs widened until
-    the clamped spline keeps ``buffer + cell / 2`` from every disc (see
+                 buffer: float, side: float, ground: int | None = None) -> np.ndarray:
+    """``(n, 2)`` control points evenly along :func:`detour_route` (or the ground's
+    ``ground``-th way, :func:`ground_routes`), its arcs (circles) widened until the
+    clamped spline keeps ``buffer + cell / 2`` from every disc (see
     :func:`terrain_following`)."""
     cell = float(np.min(np.asarray(terrain.spacing, np.float64)))
     need = discs[:, 2] + buffer + 0.5 * cell  # how far the curve keeps from each centre
     basis = spline.basis_matrix(n, SEED_SAMPLES_PER_POINT * n)
     grow = np.full(len(discs), buffer + cell)
     for _ in range(SEED_WIDEN_TRIES):
-        route = detour_route(a, b, np.column_stack([discs[:, :2], discs[:, 2] + grow]),
-                             side=side)
+        wide = np.column_stack([discs[:, :2], discs[:, 2] + grow])
+        ways = [] if ground is None else ground_routes(terrain, a, b, wide, ground + 1)
+        # The straight line or detour where the wider circles leave no such way.
+        route = ways[ground] if len(ways) > (ground or 0) else detour_route(a, b, wide,
+                                                                          side=side)
         xy = _along(route, n)
         x0, x1, y0, y1 = terrain.extent  # a detour by the edge stays over the terrain
         xy = np.clip(xy, (x0, y0), (x1, y1))
@@ -552,6 +579,116 @@ def detour_route(a, b, discs, *, side: float = 1.0, samples: int = 2048) -> np.n
                 ang = t0 + sweep * (np.arange(i, j) - (i - 1)) / (j - (i - 1))
                 p[i:j] = np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)])
     return p
+
+
+#: :func:`ground_routes` searches at most this many grid points (every k-th of the
+#: mission's window on a larger grid): about 0.5 s on one core.
+GEODESIC_MAX_NODES = 250_000
+#: ... in a window this share of the endpoints' distance wider than their box, each side.
+GEODESIC_PAD = 0.25
+#: ... each way after the first through a point at least this share of the endpoints'
+#: distance from the earlier ways.
+GEODESIC_APART = 0.2
+#: The moves between grid points: 16 directions (the knight's moves too), so that a way
+#: at any angle is at most 2.7% longer on the grid than off it.
+_MOVES = ((1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2))
+
+
+def ground_routes(terrain, a, b, discs=None, ways: int = 1) -> list[np.ndarray]:
+    """Up to ``ways`` routes ``(K, 2)`` from ``a`` to ``b`` (``(2,)``, plan) over the ground:
+    the shortest, then each the shortest through a point at least :data:`GEODESIC_APART`
+    of the endpoints' distance from the earlier ones (another way round a hill); none
+    where the discs ``(Z, 3)`` ``(x, y, radius)`` close every way.
+
+    A Dijkstra search on the grid points outside the discs, 16 moves each (a move's length
+    is the distance between its points on the ground, climbs included; a two-cell move
+    climbs to the mean of the two points at its middle, so that it cannot hop a ridge), in
+    the endpoints' box widened by :data:`GEODESIC_PAD` of their distance, on at most
+    :data:`GEODESIC_MAX_NODES` points. A route starts and ends at ``a`` and ``b``, through
+    the grid points nearest them outside the discs.
+
+    Example:
+      >>> from jaxpath.terrain import Terrain
+      >>> ridge = np.zeros((21, 21)); ridge[:, 10] = 50.0; ridge[7:9, 10] = 0.0  # a gap
+      >>> first, second = ground_routes(Terrain.from_array(ridge), (2, 10), (18, 10), ways=2)
+      >>> first[np.argmin(abs(first[:, 0] - 10))].tolist()  # through the gap
+      [10.0, 8.0]
+    """
+    from scipy.ndimage import distance_transform_edt  # scipy: a dependency of jax's
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    h = np.asarray(terrain.heights, np.float64)
+    (ox, oy), (dx, dy) = (np.asarray(v, np.float64) for v in (terrain.origin, terrain.spacing))
+    pad = GEODESIC_PAD * float(np.linalg.norm(b - a))
+    lo, hi = np.minimum(a, b) - pad, np.maximum(a, b) + pad
+    i0, i1 = (int(np.clip(np.floor((lo[0] - ox) / dx), 0, h.shape[1] - 1)),
+              int(np.clip(np.ceil((hi[0] - ox) / dx), 0, h.shape[1] - 1)))
+    j0, j1 = (int(np.clip(np.floor((lo[1] - oy) / dy), 0, h.shape[0] - 1)),
+              int(np.clip(np.ceil((hi[1] - oy) / dy), 0, h.shape[0] - 1)))
+    k = max(1, math.ceil(math.sqrt((i1 - i0 + 1) * (j1 - j0 + 1) / GEODESIC_MAX_NODES)))
+    ix, iy = np.arange(i0, i1 + 1, k), np.arange(j0, j1 + 1, k)
+    g = h[np.ix_(iy, ix)]
+    x, y = np.meshgrid(ox + ix * dx, oy + iy * dy)
+    apart = GEODESIC_APART * float(np.linalg.norm(b - a))
+    free = np.ones(g.shape, bool)
+    for cx, cy, r in np.asarray([] if discs is None else discs, np.float64).reshape(-1, 3):
+        free &= np.hypot(x - cx, y - cy) > r
+    ny, nx = g.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    rows, cols, w = [], [], []
+    for mx, my in _MOVES:
+        y0, y1 = max(0, -my), ny - max(0, my)
+        x0, x1 = max(0, -mx), nx - max(0, mx)
+
+        def at(u: int, v: int, y0=y0, y1=y1, x0=x0, x1=x1) -> np.ndarray:
+            return g[y0 + v:y1 + v, x0 + u:x1 + u]
+
+        ok = free[y0:y1, x0:x1] & free[y0 + my:y1 + my, x0 + mx:x1 + mx]
+        # A two-cell move passes between two grid points at its middle: it climbs to their
+        # mean height and down again (so that it cannot hop over a one-cell ridge).
+        ux, uy = (mx // 2, (mx + 1) // 2), (my // 2, (my + 1) // 2)
+        mid = 0.5 * (at(ux[0], uy[0]) + at(ux[1], uy[1]))
+        half = 0.5 * math.hypot(mx * k * dx, my * k * dy)
+        w.append((np.hypot(half, mid - at(0, 0)) + np.hypot(half, at(mx, my) - mid))[ok])
+        rows.append(idx[y0:y1, x0:x1][ok])
+        cols.append(idx[y0 + my:y1 + my, x0 + mx:x1 + mx][ok])
+    graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(idx.size, idx.size)).tocsr()
+
+    def nearest(p: np.ndarray) -> int:
+        d = np.where(free, np.hypot(x - p[0], y - p[1]), np.inf).ravel()
+        return int(np.argmin(d)) if np.isfinite(d).any() else -1
+
+    start, end = nearest(a), nearest(b)
+    if start < 0:
+        return []
+    dist, pred = dijkstra(graph, directed=False, indices=[start, end],
+                          return_predecessors=True)
+    if not np.isfinite(dist[0, end]):
+        return []
+
+    def walk(v: int, tree: int) -> list[int]:  # v back to the root of the search tree
+        out = [v]
+        while out[-1] != (start, end)[tree]:
+            out.append(int(pred[tree, out[-1]]))
+        return out
+
+    through = dist[0] + dist[1]  # the shortest way through each point
+    near = np.zeros(g.shape, bool)
+    found = []
+    for _ in range(ways):
+        far = ~near.ravel() & np.isfinite(through)
+        if not far.any():
+            break
+        v = int(np.flatnonzero(far)[np.argmin(through[far])])
+        way = np.asarray(walk(v, 0)[::-1] + walk(v, 1)[1:])
+        found.append(np.vstack([a, np.column_stack([x.ravel()[way], y.ravel()[way]]), b]))
+        on = np.zeros(g.shape, bool)
+        on.ravel()[way] = True
+        near |= distance_transform_edt(~on, sampling=(k * dy, k * dx)) < apart
+    return found
 
 
 def _along(route: np.ndarray, n: int) -> np.ndarray:

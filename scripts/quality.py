@@ -14,9 +14,10 @@ n_init 8):
 * paper mode: ``jaxpath.presets.PAPER_COST`` and ``PAPER_GA`` (population 200, λ = 1,
   ``update``, weighted ranking, no margin);
 * safe mode: ``jaxpath.presets.SAFE_COST`` and ``SAFE_GA`` (λ = 12, feasible-first ranking,
-  smoothing, a 2.5-unit margin, samples at most 4 cells apart, the polish), every run's
-  initial population seeded with a terrain-following path along the straight line
-  (``jaxpath.presets.seed_paths``), as ``jaxpath plan`` does in the safe mode;
+  smoothing, a 2.5-unit margin, samples at most 4 cells apart, two islands, the polish),
+  the runs' islands seeded with terrain-following paths along the straight line and the
+  ground's two shortest ways apart (``jaxpath.presets.seed_paths``), as ``jaxpath plan``
+  does in the safe mode;
   ``--no-seed-path`` leaves it random, as ``jaxpath.run`` without ``initial_paths``.
 
 Each mode runs two batches of ``--runs`` seeds: seeds 0.. (the first call, compile
@@ -77,7 +78,7 @@ def main() -> None:
                          "the GA was not tuned on (default the setup's own)")
     ap.add_argument("--modes", nargs="+", choices=("paper", "safe"), default=("paper", "safe"))
     ap.add_argument("--seed-path", action=argparse.BooleanOptionalAction, default=True,
-                    help="seed the safe mode's runs with a terrain-following path, as "
+                    help="seed the safe mode's runs with terrain-following paths, as "
                          "`jaxpath plan` does (default on)")
     a = ap.parse_args()
     use_host_devices()  # as `jaxpath reproduce`: the runs side by side on every core
@@ -140,7 +141,7 @@ def main() -> None:
     print(f"{setup.name} (seed {setup.seed}): 2 x {a.runs} runs x {a.generations} "
           f"generations; reference path {ref:.2f} "
           f"(straight line {np.linalg.norm(np.subtract(dst, src)):.2f})"
-          + ("; the safe mode " + ("seeded with a terrain-following path" if a.seed_path
+          + ("; the safe mode " + ("seeded with terrain-following paths" if a.seed_path
                                    else "unseeded") if "safe" in a.modes else ""))
     print(f"{'mode':20s} {'feasible@S':>10s} {'dense':>8s} {'safe':>6s} {'excess len':>11s} "
           f"{'worst':>7s} "

@@ -81,6 +81,33 @@ def test_initial_paths_start_every_island():
     assert r.best_points.shape[0] == 1
 
 
+def test_initial_paths_take_turns_at_starting_the_islands():
+    # Three paths, four islands of 8: paths 0, 1, 2 start islands 0, 1, 2 (so that the
+    # islands start on different ways), island 3 starts from path 3 mod 3 = 0; with two
+    # islands, island 0 takes paths 0 and 2, island 1 path 1.
+    mid = [(15.0, 15.0, float(H[15, 15]) + 7.0), (8.0, 22.0, float(H[22, 8]) + 7.0),
+           (22.0, 8.0, float(H[8, 22]) + 7.0)]
+    seeds = [np.array([SRC, m, 0.5 * (np.array(m) + DST), DST]) for m in mid]
+    problem = ga.Problem(TERRAIN, CS.mission(SRC, DST), CS.terms())
+
+    def start(gs):
+        given = planner.check_inputs(TERRAIN, SRC, DST, CS, gs, [0],
+                                     initial_paths=seeds).initial
+        init = ga.init(jax.random.PRNGKey(0), problem,
+                       ga.Config(cost=CS.config(), ga=gs.config()), gs.params(), 0, 5, 5,
+                       initial=(jnp.asarray(given[0]), jnp.asarray(given[1])))
+        return np.asarray(init.points[:, 1]), np.asarray(init.counts)
+
+    for gs, rows in ((GS, {0: 0, 8: 1, 16: 2, 24: 0}),
+                     (GS.replace(islands=2), {0: 0, 1: 2, 16: 1}),
+                     (GS.replace(islands=1), {0: 0, 1: 1, 2: 2})):
+        second, counts = start(gs)
+        for row, path in rows.items():
+            np.testing.assert_allclose(second[row], mid[path], rtol=0, atol=1e-5)
+            assert counts[row] == 4
+        assert (counts[[r for r in range(gs.population) if r not in rows]] == 5).all()
+
+
 def test_islands_run_alone_equals_run_in_batch_and_keep_a_safe_island():
     cs = SAFE_COST.replace(d_min=2.0, d_max=12.0, samples=32, min_points=4, max_points=8)
     gs = SAFE_GA.replace(population=32, generations=60, n_init=5, offspring_pairs=4,
