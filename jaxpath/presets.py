@@ -442,18 +442,19 @@ SEED_DETOUR_SLACK = 1.1
 def seed_paths(terrain, source, destination, cs: CostSettings, *, zones: Sequence = (),
                buffer: float | None = None) -> list[np.ndarray]:
     """The paths the command line seeds the GA with (``jaxpath.run(..., initial_paths=)``),
-    each a :func:`terrain_following` path: without zones, along the straight line and along
-    the ground's shortest way (``geodesic``); with zones, the detours to the left, to the
-    right and on the nearer side of each (``side`` +1, -1, 0), without those more than
-    :data:`SEED_DETOUR_SLACK` times as long as the shortest (a seed on the far side of the
-    zones draws runs to a long way round), and the ground's shortest way round them, second.
+    each a :func:`terrain_following` path: along the straight line, or with zones the
+    detours to the left, to the right and on the nearer side of each (``side`` +1, -1, 0)
+    without those more than :data:`SEED_DETOUR_SLACK` times as long as the shortest (a seed
+    on the far side of the zones draws runs to a long way round); then the ground's two
+    shortest ways apart (``ground`` 0 and 1, :func:`ground_routes`; with zones, round
+    them), each where its seed's control polygon is no longer than the shortest of those.
 
     With islands (``GASettings.islands``), path ``i`` starts island ``i mod islands``: the
-    islands start on different ways and the run keeps the best. The straight line and the
-    ground's shortest way differ where a valley or a ridge lies across the line: on the
-    paper's hill terrain seed 2 the line dips into a valley that the shortest path skirts
-    (16 runs of 2 islands: +1.10% -> +0.06% over the reference without and with the
-    ground's way; ``docs/design.md``, "Which way round").
+    islands start on different ways and each run keeps the best. The line and the ground's
+    ways differ where a valley or a ridge lies across the line: on the paper's hill
+    terrain seed 2 the line dips into a valley whose rim the shortest path follows (16 runs
+    of 2 islands: +1.10% over the reference with the line's seed alone, +0.04% with the
+    ground's ways; ``docs/design.md``, "Which way round").
 
     Example:
       >>> from jaxpath.terrain import Terrain
@@ -475,7 +476,11 @@ def seed_paths(terrain, source, destination, cs: CostSettings, *, zones: Sequenc
     ways = len(ground_routes(terrain, a, b, wide, SEED_GROUND_WAYS))  # the zones may close all
     ground = [terrain_following(terrain, source, destination, cs, zones=zones, buffer=buffer,
                                 ground=i) for i in range(ways)]
-    return paths + ground
+    # A ground way is another way only where it is no longer: on a coarse DEM whose band
+    # flies over the hills (topobathy, cells of 2.4 km) the line's seed is the shorter, and
+    # an island started on the ground's way instead certified 11 of 16 runs, against 15.
+    return paths + [p for p in ground
+                    if np.linalg.norm(np.diff(p, axis=0), axis=1).sum() <= lengths.min()]
 
 
 #: :func:`seed_paths` seeds this many of the ground's ways (:func:`ground_routes`).

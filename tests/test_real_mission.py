@@ -225,13 +225,17 @@ def test_seed_paths_keep_the_detours_that_are_not_much_longer():
              for s in (1.0, -1.0, 0.0)]
     length = [float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) for p in every]
     assert length[1] > 1.1 * min(length)  # the south (right) way is the long one
-    assert len(kept) == 4  # the two detours kept, then the ground's two ways
     np.testing.assert_array_equal(kept[0], every[0])
     np.testing.assert_array_equal(kept[1], every[2])
     assert all(p[:, 1].max() > 26.0 + 6.0 for p in kept[:2])  # both pass north of the disc
-    for i, p in enumerate(kept[2:]):
-        np.testing.assert_array_equal(p, presets.terrain_following(
-            t, src, dst, presets.SAFE_COST, zones=[zone], ground=i))
+    # Then the ground's ways (round the disc) that are no longer than the shorter detour.
+    ground = [presets.terrain_following(t, src, dst, presets.SAFE_COST, zones=[zone], ground=i)
+              for i in range(2)]
+    short = [p for p in ground
+             if np.linalg.norm(np.diff(p, axis=0), axis=1).sum() <= min(length)]
+    assert 1 <= len(short) and len(kept) == 2 + len(short)
+    for p, q in zip(kept[2:], short, strict=True):
+        np.testing.assert_array_equal(p, q)
         curve = spline.basis_matrix(len(p), 400) @ p
         assert np.hypot(*(curve[:, :2] - zone.centre).T).min() >= 6.0  # outside the zone
 
