@@ -523,9 +523,9 @@ def _plan_options() -> list[_Option]:
                 "put terrain-following paths into the runs' initial populations, each "
                 "starting an island in turn: along the straight line (with zones, the "
                 "detours round them on either side that are not much longer than the "
-                "shortest) and along the ground's two shortest ways apart "
-                "(jaxpath.presets.seed_paths; default on in the safe mode; --no-seed-path "
-                "turns it off)",
+                "shortest) and along the ground's two shortest ways apart, where no "
+                "longer (jaxpath.presets.seed_paths; default on in the safe mode; "
+                "--no-seed-path turns it off)",
                 {"action": argparse.BooleanOptionalAction}),
         _Option("seeds", ("--seeds",), _positive_int,
                 "independent runs, batched as one program; the best dense-feasible path is "
@@ -1427,7 +1427,8 @@ def _plan(ns: argparse.Namespace, fields: list[_Field]) -> int:
     if sweep is not None:  # a sweep starts from its lawn-mower path
         initial = [sweep[1]]
     elif seed_path:  # with zones, the detours round them that are not much longer
-        initial = seed_paths(terrain, source, destination, cs, zones=zones, buffer=zone_buffer)
+        initial = seed_paths(terrain, source, destination, cs, zones=zones,
+                             buffer=zone_buffer)[:gs.islands * (gs.population // gs.islands)]
     result = jaxpath.run(terrain, source, destination, cs, gs, seeds=seeds,
                          chunk=chunk, progress=plan["progress"], initial_paths=initial)
     best = best_run(result)

@@ -358,9 +358,9 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
 
     ``key``: a ``jax.random.PRNGKey``; ``strategy``, ``n_init`` and ``threshold`` may be
     traced. ``initial``: optional given paths ``(points (K, n_max, 3), counts (K,))``,
-    ``K <= population // islands``, each the first of its island's places: path ``i``
-    starts island ``i mod islands``, and an island left without one starts from path ``j
-    mod K`` (:func:`_island_places`; with one island, all K first); e.g. a lawn-mower
+    at most ``population // islands`` to an island: path ``i`` takes island ``i mod
+    islands``'s next place from its first, and an island left without one starts from path
+    ``j mod K`` (:func:`_island_places`; with one island, all K first); e.g. a lawn-mower
     sweep, or one path each way round a hill (see ``planner.check_inputs``); default none.
     """
     del params  # the initial population uses no rate
@@ -378,9 +378,9 @@ def init(key: jax.Array, problem: Problem, cfg: Config, params: GAParams,
     counts = jnp.full((p,), n, jnp.int32)
     if initial is not None:
         given, given_counts = initial
-        if given.shape[0] > p // gc.islands:
-            raise ValueError(f"{given.shape[0]} initial paths: an island of "
-                             f"{p // gc.islands} holds at most that many")
+        if -(-given.shape[0] // gc.islands) > p // gc.islands:
+            raise ValueError(f"{given.shape[0]} initial paths in {gc.islands} island(s): an "
+                             f"island of {p // gc.islands} holds at most that many")
         at, which = _island_places(given.shape[0], gc.islands, p // gc.islands)
         pts = pts.at[at].set(given[which])
         counts = counts.at[at].set(given_counts[which])
@@ -403,7 +403,7 @@ def _island_places(k: int, islands: int, size: int) -> tuple[np.ndarray, np.ndar
       [[0, 1, 10], [0, 2, 1]]
     """
     places, which = [], []
-    for j in range(islands):
+    for j in range(islands if k else 0):
         mine = list(range(j, k, islands)) or [j % k]
         places += [j * size + r for r in range(len(mine))]
         which += mine

@@ -292,9 +292,10 @@ def _pack_initial(paths, src: np.ndarray, dst: np.ndarray, cs: CostSettings,
     """Given initial paths (each ``(n_i, 3)`` control points from the source to the
     destination) padded like the GA's: ``(points (K, max_points, 3) float32, counts (K,))``."""
     paths = [np.asarray(p, np.float64) for p in paths]
-    most = gs.population // gs.islands  # every island takes them all
+    # Path i starts island i mod islands (ga.init), each island holding population/islands.
+    most = gs.islands * (gs.population // gs.islands)
     if not 1 <= len(paths) <= most:
-        per = f" in islands={gs.islands}, each takes them all" if gs.islands > 1 else ""
+        per = f" in islands={gs.islands}" if gs.islands > 1 else ""
         raise ValueError(f"initial_paths: give 1 to {most} paths (population="
                          f"{gs.population}{per}), got {len(paths)}")
     pts = np.repeat(np.repeat(dst[None, None].astype(np.float32), cs.max_points, 1),

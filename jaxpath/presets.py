@@ -479,8 +479,10 @@ def seed_paths(terrain, source, destination, cs: CostSettings, *, zones: Sequenc
     # A ground way is another way only where it is no longer: on a coarse DEM whose band
     # flies over the hills (topobathy, cells of 2.4 km) the line's seed is the shorter, and
     # an island started on the ground's way instead certified 11 of 16 runs, against 15.
-    return paths + [p for p in ground
-                    if np.linalg.norm(np.diff(p, axis=0), axis=1).sum() <= lengths.min()]
+    ground = [p for p in ground  # (and not a detour again, where no way was found)
+              if np.linalg.norm(np.diff(p, axis=0), axis=1).sum() <= lengths.min()
+              and not any(q.shape == p.shape and np.array_equal(q, p) for q in paths)]
+    return paths + ground
 
 
 #: :func:`seed_paths` seeds this many of the ground's ways (:func:`ground_routes`).
@@ -505,9 +507,15 @@ def _plan_points(terrain, a: np.ndarray, b: np.ndarray, discs: np.ndarray, n: in
     need = discs[:, 2] + buffer + 0.5 * cell  # how far the curve keeps from each centre
     basis = spline.basis_matrix(n, SEED_SAMPLES_PER_POINT * n)
     grow = np.full(len(discs), buffer + cell)
+    # The ground's search keeps its circles off the endpoints (else the way's first step,
+    # from an endpoint to the nearest point outside them, would cross the zone).
+    room = np.minimum(*(np.hypot(*(p - discs[:, :2]).T) for p in (a, b))) - discs[:, 2]
+    best, worst = None, np.inf
     for _ in range(SEED_WIDEN_TRIES):
         wide = np.column_stack([discs[:, :2], discs[:, 2] + grow])
-        ways = [] if ground is None else ground_routes(terrain, a, b, wide, ground + 1)
+        ways = [] if ground is None else ground_routes(
+            terrain, a, b, np.column_stack([wide[:, :2], discs[:, 2] + np.minimum(
+                grow, 0.9 * np.maximum(room, 0.0))]), ground + 1)
         # The straight line or detour where the wider circles leave no such way.
         route = ways[ground] if len(ways) > (ground or 0) else detour_route(a, b, wide,
                                                                           side=side)
@@ -516,14 +524,16 @@ def _plan_points(terrain, a: np.ndarray, b: np.ndarray, discs: np.ndarray, n: in
         xy = np.clip(xy, (x0, y0), (x1, y1))
         xy[0], xy[-1] = a, b
         if not len(discs):
-            break
+            return xy
         c = basis @ xy
         gap = np.hypot(c[:, None, 0] - discs[:, 0], c[:, None, 1] - discs[:, 1]).min(axis=0)
         short = need - gap
+        if short.max() < worst:  # where no try keeps out, the one that comes least near
+            best, worst = xy, short.max()
         if (short <= 0).all():
             break
         grow += np.maximum(short, 0.0) * 1.5 + (short > 0) * 0.1 * cell
-    return xy
+    return best
 
 
 def _discs(zones: Sequence) -> np.ndarray:
@@ -595,7 +605,7 @@ GEODESIC_PAD = 0.25
 #: distance from the earlier ways.
 GEODESIC_APART = 0.2
 #: The moves between grid points: 16 directions (the knight's moves too), so that a way
-#: at any angle is at most 2.7% longer on the grid than off it.
+#: at any angle is at most 2.7% longer on a grid of square cells than off it.
 _MOVES = ((1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2))
 
 
@@ -603,14 +613,16 @@ def ground_routes(terrain, a, b, discs=None, ways: int = 1) -> list[np.ndarray]:
     """Up to ``ways`` routes ``(K, 2)`` from ``a`` to ``b`` (``(2,)``, plan) over the ground:
     the shortest, then each the shortest through a point at least :data:`GEODESIC_APART`
     of the endpoints' distance from the earlier ones (another way round a hill); none
-    where the discs ``(Z, 3)`` ``(x, y, radius)`` close every way.
+    where the discs ``(Z, 3)`` ``(x, y, radius)`` close every way in the window.
 
     A Dijkstra search on the grid points outside the discs, 16 moves each (a move's length
-    is the distance between its points on the ground, climbs included; a two-cell move
-    climbs to the mean of the two points at its middle, so that it cannot hop a ridge), in
-    the endpoints' box widened by :data:`GEODESIC_PAD` of their distance, on at most
-    :data:`GEODESIC_MAX_NODES` points. A route starts and ends at ``a`` and ``b``, through
-    the grid points nearest them outside the discs.
+    is its length over the ground through the bilinear height at its middle, so that it
+    cannot hop a one-cell ridge), in the endpoints' box widened by :data:`GEODESIC_PAD` of
+    their distance (a way outside it is not found), on at most :data:`GEODESIC_MAX_NODES`
+    points: on a larger window every k-th point, whose heights alone count (a ridge
+    narrower than k cells can be missed). A route starts and ends at ``a`` and ``b``,
+    through the grid points nearest them outside the discs. A heuristic for the seeds: the
+    band's shortest way can fly over what the ground's climbs.
 
     Example:
       >>> from jaxpath.terrain import Terrain
@@ -637,8 +649,9 @@ def ground_routes(terrain, a, b, discs=None, ways: int = 1) -> list[np.ndarray]:
     g = h[np.ix_(iy, ix)]
     x, y = np.meshgrid(ox + ix * dx, oy + iy * dy)
     apart = GEODESIC_APART * float(np.linalg.norm(b - a))
+    discs = np.asarray([] if discs is None else discs, np.float64).reshape(-1, 3)
     free = np.ones(g.shape, bool)
-    for cx, cy, r in np.asarray([] if discs is None else discs, np.float64).reshape(-1, 3):
+    for cx, cy, r in discs:
         free &= np.hypot(x - cx, y - cy) > r
     ny, nx = g.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
@@ -651,10 +664,19 @@ def ground_routes(terrain, a, b, discs=None, ways: int = 1) -> list[np.ndarray]:
             return g[y0 + v:y1 + v, x0 + u:x1 + u]
 
         ok = free[y0:y1, x0:x1] & free[y0 + my:y1 + my, x0 + mx:x1 + mx]
-        # A two-cell move passes between two grid points at its middle: it climbs to their
-        # mean height and down again (so that it cannot hop over a one-cell ridge).
-        ux, uy = (mx // 2, (mx + 1) // 2), (my // 2, (my + 1) // 2)
-        mid = 0.5 * (at(ux[0], uy[0]) + at(ux[1], uy[1]))
+        ex, ey = mx * k * dx, my * k * dy
+        for cx, cy, r in discs:  # and no move cuts through a disc between its ends
+            qx, qy = cx - x[y0:y1, x0:x1], cy - y[y0:y1, x0:x1]
+            t = np.clip((qx * ex + qy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+            ok &= np.hypot(qx - t * ex, qy - t * ey) > r
+        # A move climbs to the bilinear ground's height at its middle and down again: a
+        # two-cell move's middle lies between two grid points, a diagonal's at its cell's
+        # centre (so that no move hops a one-cell ridge).
+        if abs(mx) == abs(my):
+            mid = 0.25 * (at(0, 0) + at(mx, 0) + at(0, my) + at(mx, my))
+        else:
+            ux, uy = (mx // 2, (mx + 1) // 2), (my // 2, (my + 1) // 2)
+            mid = 0.5 * (at(ux[0], uy[0]) + at(ux[1], uy[1]))
         half = 0.5 * math.hypot(mx * k * dx, my * k * dy)
         w.append((np.hypot(half, mid - at(0, 0)) + np.hypot(half, at(mx, my) - mid))[ok])
         rows.append(idx[y0:y1, x0:x1][ok])

@@ -18,11 +18,12 @@ MOVES = [(mx, my) for mx in range(-2, 3) for my in range(-2, 3)
 
 
 def move_length(h, dx, dy, x, y, mx, my) -> float:
-    """A move's length on the ground, through the mean height of the grid points its
-    middle passes between (for a one-cell move, its ends' mean: a straight climb)."""
-    mids = {(x + math.floor(mx / 2), y + math.floor(my / 2)),
-            (x + math.ceil(mx / 2), y + math.ceil(my / 2))}
-    mid = float(np.mean([h[j, i] for i, j in mids]))
+    """A move's length on the ground, through the bilinear height at its middle: the
+    mean of the grid points around the middle (a diagonal's: its cell's four corners)."""
+    fx, fy = x + mx / 2, y + my / 2
+    around = {(i, j) for i in (math.floor(fx), math.ceil(fx))
+              for j in (math.floor(fy), math.ceil(fy))}
+    mid = float(np.mean([h[j, i] for i, j in around]))
     half = 0.5 * math.hypot(mx * dx, my * dy)
     return math.hypot(half, mid - h[y, x]) + math.hypot(half, h[y + my, x + mx] - mid)
 
@@ -105,10 +106,39 @@ def test_a_ridge_is_crossed_at_its_gap_not_hopped():
     assert at.tolist() == [10.0, 3.0]
 
 
+def test_a_diagonal_ridge_is_crossed_at_its_gap_not_stepped_through():
+    # Ridge points on a diagonal: a diagonal move between two of its neighbours passes the
+    # cell's centre, where the bilinear ground is a quarter of the ridge's height up.
+    ridge = np.zeros((21, 21))
+    for i in range(21):
+        ridge[i, 20 - i] = 50.0
+    ridge[3, 17] = 0.0  # the gap
+    (way,) = presets.ground_routes(jaxpath.Terrain.from_array(ridge), (4, 4), (16, 16))
+    assert np.hypot(*(way - (17.0, 3.0)).T).min() <= 1.0  # through the gap, not (10, 10)
+
+
 def test_a_large_grid_is_searched_on_every_kth_point():
     big = jaxpath.Terrain.from_array(np.zeros((1201, 1001)), spacing=30.0)
     (way,) = presets.ground_routes(big, (100.0, 200.0), (29000.0, 35000.0))
-    step = np.linalg.norm(np.diff(way[1:-1], axis=0), axis=1)
     k = math.ceil(math.sqrt(1001 * 1201 / presets.GEODESIC_MAX_NODES))
-    assert step.min() >= k * 30.0 - 1e-9  # moves between every k-th point
+    assert k == 3
+    steps = np.diff(way[1:-1], axis=0) / (k * 30.0)  # in strides: whole numbers, not 0
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    assert (np.abs(steps).max(axis=1) >= 1).all()
     np.testing.assert_array_equal(way[[0, -1]], [(100.0, 200.0), (29000.0, 35000.0)])
+
+
+def test_a_ground_seed_beside_an_endpoint_near_a_zone_keeps_out_of_it():
+    # The source 1 outside a zone: the ground's search keeps its widened circle off the
+    # source, so the seed goes round the zone close by (its curve grazes the zone by less
+    # than a fiftieth of a cell where the control points cut the corner), not through it.
+    from jaxpath import spline
+    from jaxpath.zones import Cylinder
+
+    flat = jaxpath.Terrain.from_array(np.zeros((81, 81)))
+    zone = Cylinder((24.0, 40.0), 3.0)
+    for ground in (0, 1):
+        p = presets.terrain_following(flat, (20, 40, 15), (70, 40, 15), presets.SAFE_COST,
+                                      zones=[zone], ground=ground)
+        c = spline.basis_matrix(len(p), 2000) @ p
+        assert np.hypot(c[:, 0] - 24.0, c[:, 1] - 40.0).min() >= 3.0 - 0.02

@@ -156,9 +156,10 @@ def test_bad_islands(kwargs, match):
 
 def test_more_initial_paths_than_an_island_holds_are_refused():
     seed = np.array([SRC, (15.0, 15.0, float(H[15, 15]) + 7.0), (20.0, 22.0, 20.0), DST])
-    with pytest.raises(ValueError, match="1 to 8 paths.*islands=4.*got 9"):
-        planner.check_inputs(TERRAIN, SRC, DST, CS, GS, [0], initial_paths=[seed] * 9)
-    planner.check_inputs(TERRAIN, SRC, DST, CS, GS, [0], initial_paths=[seed] * 8)
+    # Path i goes to island i mod 4: four islands of 8 hold 32.
+    with pytest.raises(ValueError, match="1 to 32 paths.*islands=4.*got 33"):
+        planner.check_inputs(TERRAIN, SRC, DST, CS, GS, [0], initial_paths=[seed] * 33)
+    planner.check_inputs(TERRAIN, SRC, DST, CS, GS, [0], initial_paths=[seed] * 32)
 
 
 def test_a_batch_of_terrains_keeps_each_runs_own_islands():
@@ -199,7 +200,7 @@ def test_a_checkpoint_from_before_islands_resumes_as_one_island(tmp_path):
 
 def test_init_refuses_more_initial_paths_than_an_island_holds():
     problem = ga.Problem(terrain=TERRAIN, mission=CS.mission(SRC, DST), terms=CS.terms())
-    given = jnp.zeros((9, CS.max_points, 3)), jnp.full(9, 4, jnp.int32)
-    with pytest.raises(ValueError, match="9 initial paths: an island of 8"):
+    given = jnp.zeros((33, CS.max_points, 3)), jnp.full(33, 4, jnp.int32)
+    with pytest.raises(ValueError, match="33 initial paths in 4 island.*an island of 8"):
         ga.init(jax.random.PRNGKey(0), problem, ga.Config(cost=CS.config(), ga=GS.config()),
                 GS.params(), 0, 5, 5, initial=given)

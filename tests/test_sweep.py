@@ -445,8 +445,8 @@ def test_initial_paths_are_checked_and_padded():
                                            r"end at the destination: its destination end"),
                          ([np.vstack([way, way[-1:]] * 2)], r"initial_paths\[0\] has shape"),
                          ([way[:, :2]], r"has shape \(42, 2\)"),
-                         ([way] * 9, r"give 1 to 8 paths \(population=16 in islands=2, each "
-                                     r"takes them all\), got 9")]:
+                         ([way] * 17, r"give 1 to 16 paths \(population=16 in islands=2\), "
+                                      r"got 17")]:
         with pytest.raises(ValueError, match=match):
             planner.check_inputs(FLAT, way[0], way[-1], CS, gs, [0], initial_paths=paths)
 
