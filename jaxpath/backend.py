@@ -64,11 +64,11 @@ ONCE_OPTIONS: dict[str, Any] = (
 
 XLA_DEFAULTS: dict[str, Any] = {}
 """XLA's own options, YNNPACK on (no override), for the certificate's program
-(:mod:`jaxpath.certify`), whose curve, ground and running extremes run 2.4x faster with
+(:mod:`jaxpath.certify`), whose curve, ground and running extremes run 1.7x faster with
 YNNPACK than with :data:`COMPILER_OPTIONS` and 2.4x faster than with :data:`ONCE_OPTIONS`
-(8 paths x 35 529 samples on the paper's terrain 2: 27.5 ms against 47 and 67 ms; the paper
-grid's warm terrain 0.59 -> 0.2 s of certificates), and compile no slower (1.2 s against
-1.3-1.4 s; 2-core AMD EPYC, AVX2)."""
+(8 paths x 35 529 samples on the paper's terrain 2: 27.5 ms against 47 and 67 ms; a warm
+paper-grid terrain's picks, mostly certificates, 0.9-2.2 -> 0.33-0.65 s), and compile no
+slower (1.2 s against 1.3-1.4 s; 2-core AMD EPYC, AVX2)."""
 
 
 def jit(fn: Callable | None = None, *, options: dict[str, Any] | None = None,

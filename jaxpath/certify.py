@@ -198,7 +198,7 @@ def _clearance_range(terrain, points, counts, samples, *, batched):
     return lo, hi, at_lo, at_hi
 
 
-# XLA's own options (backend.XLA_DEFAULTS): 2.4x faster than jaxpath's others here.
+# XLA's own options (backend.XLA_DEFAULTS): 1.7-2.4x faster than jaxpath's others.
 _clearance_range = Program(_clearance_range, static_argnames=("batched",), options=XLA_DEFAULTS)
 
 

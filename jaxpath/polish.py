@@ -62,7 +62,6 @@ from collections.abc import Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxpath import spline
 from jaxpath.backend import jit
@@ -293,6 +292,8 @@ def _polish(terrain, points, counts, table, reach, d_min, d_max, margin, learnin
         inside = jnp.all((low >= d_min + 0.5 * margin) & (g <= d_max - 0.5 * margin) & clear,
                          axis=-1)
         return jnp.sum(length + penalty), (length, inside)
+
+    import optax  # 0.1-0.2 s of import, for polished runs only (as ga.py's annealing)
 
     schedule = optax.cosine_decay_schedule(learning_rate, steps)
     opt = optax.chain(optax.scale_by_adam(), optax.scale_by_schedule(lambda i: -schedule(i)))

@@ -182,7 +182,8 @@ def test_jit_passes_its_options(monkeypatch):
 
 
 def test_the_options_compile():
-    for options in (backend.COMPILER_OPTIONS, backend.SCAN_OPTIONS, backend.ONCE_OPTIONS):
+    for options in (backend.COMPILER_OPTIONS, backend.SCAN_OPTIONS, backend.ONCE_OPTIONS,
+                    backend.XLA_DEFAULTS):
         f = backend.jit(lambda x: jnp.cumsum(jnp.sin(x)).sum(), options=options)
         assert abs(float(f(jnp.zeros(5)))) < 1e-6
 
