@@ -66,9 +66,9 @@ XLA_DEFAULTS: dict[str, Any] = {}
 """XLA's own options, YNNPACK on (no override), for the certificate's program
 (:mod:`jaxpath.certify`), whose curve, ground and running extremes run 1.7x faster with
 YNNPACK than with :data:`COMPILER_OPTIONS` and 2.4x faster than with :data:`ONCE_OPTIONS`
-(8 paths x 35 529 samples on the paper's terrain 2: 27.5 ms against 47 and 67 ms; a warm
-paper-grid terrain's picks, mostly certificates, 0.9-2.2 -> 0.33-0.65 s), and compile no
-slower (1.2 s against 1.3-1.4 s; 2-core AMD EPYC, AVX2)."""
+(8 paths x 35 529 samples on the paper's terrain 2: 27.5 ms against 47 and 67 ms; the paper
+grid's ``result_of``, mostly certificates, 1.18 -> 0.59 s on terrain 1 and 1.93 -> 0.83 s
+on terrain 2), and compile no slower (1.2 s against 1.3-1.4 s; 2-core AMD EPYC, AVX2)."""
 
 
 def jit(fn: Callable | None = None, *, options: dict[str, Any] | None = None,
